@@ -1,0 +1,10 @@
+"""skfem-meshfree: coupled finite element / meshfree (RKPM) bases for scikit-fem.
+
+An implementation of the coupled FE / mesh-free method of Wu, Botkin and Wang
+(LS-DYNA) as a scikit-fem basis.  See :class:`MeshfreeBasis`.
+"""
+from .basis import InconsistentMomentError, MeshfreeBasis
+from .constraints import condense_nodal
+
+__all__ = ["MeshfreeBasis", "InconsistentMomentError", "condense_nodal"]
+__version__ = "0.1.0"

@@ -1,0 +1,578 @@
+"""The scikit-fem basis of coupled FE / meshfree shape functions."""
+import logging
+import warnings
+
+import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix
+from skfem import (
+    ElementHex1,
+    ElementLineP1,
+    ElementQuad1,
+    ElementTetP1,
+    ElementTriP1,
+    ElementVector,
+    MeshHex1,
+    MeshLine1,
+    MeshQuad1,
+    MeshTet1,
+    MeshTri1,
+)
+from skfem.assembly.basis.abstract_basis import AbstractBasis
+from skfem.element import DiscreteField
+
+from .integration import integration_points
+from .kernels import parse_kernel
+from .layout import cell_layout, component_views
+from .neighbours import find_neighbours, nodal_spacing
+from .rk import coupled_shape_functions, monomial_exponents
+from .zones import classify_nodes, interface_nodes
+
+logger = logging.getLogger(__name__)
+
+#: Meshes and the (scalar) element each one takes.
+SUPPORTED = {
+    MeshLine1: ElementLineP1,
+    MeshTri1: ElementTriP1,
+    MeshQuad1: ElementQuad1,
+    MeshTet1: ElementTetP1,
+    MeshHex1: ElementHex1,
+}
+
+#: Largest accepted violation of the reproducing conditions, ``|M c - b|``.
+CONSISTENCY_TOL = 1e-8
+
+
+class InconsistentMomentError(ValueError):
+    """The reproducing conditions have no solution at some point."""
+
+
+def _check_mesh_element(mesh, elem):
+    scalar = elem.elem if isinstance(elem, ElementVector) else elem
+    for mtype, etype in SUPPORTED.items():
+        if type(mesh) is mtype:
+            if type(scalar) is not etype:
+                raise ValueError(
+                    f"MeshfreeBasis on {type(mesh).__name__} takes "
+                    f"{etype.__name__} or ElementVector({etype.__name__}()), "
+                    f"not {type(elem).__name__}"
+                    + (f"({type(scalar).__name__})" if scalar is not elem else "")
+                    + ".")
+            return scalar
+    names = ", ".join(f"{m.__name__}/{e.__name__}" for m, e in SUPPORTED.items())
+    raise ValueError(f"MeshfreeBasis does not support {type(mesh).__name__}; "
+                     f"supported meshes and elements: {names} (and ElementVector "
+                     "of each).")
+
+
+class MeshfreeBasis(AbstractBasis):
+    r"""Coupled FE / RKPM shape functions on a zone of a scikit-fem mesh.
+
+    Usable wherever scikit-fem takes a basis (``asm``, ``interpolate``,
+    ``project``, ``get_dofs``, ``probes``): the number of DOFs and their
+    numbering are those of ``skfem.Basis(mesh, elem)``, a particle's DOFs are
+    its node's DOFs, and matrices of an FE basis on the rest of the mesh add
+    to this basis' matrices into one global system.
+
+    Inside the zone the field is eq. (3): reproducing kernel functions
+    :math:`\tilde\Psi_I` (eq. 4) of the *particles*, plus the FE functions
+    :math:`\Phi_J` of the *FE nodes*, evaluated in the background element that
+    contains the point.  The FE nodes are the zone's interface nodes
+    (``boundary="interface"``, eq. 1-4) or its whole boundary
+    (``boundary="fe"``, eq. 17, the default).  The coefficients of particles
+    are generalized (no Kronecker delta); see :meth:`nodal_values`.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+        MeshLine1, MeshTri1, MeshQuad1, MeshTet1 or MeshHex1.
+    elem : skfem.Element
+        The mesh's linear element (ElementLineP1, ElementTriP1, ElementQuad1,
+        ElementTetP1, ElementHex1) or ``ElementVector`` of it.
+    elements : optional
+        The zone: anything ``CellBasis`` takes (indices, boolean mask,
+        subdomain name, callable); ``None`` is the whole mesh.
+    order : int
+        Reproducing order n, 0, 1 or 2.  With FE nodes present, n larger than
+        the FE order (1) makes the field discontinuous across the interface
+        (paper, "Comment"); a warning says so.
+    support : float, optional
+        Normalized support c (LS-DYNA's DX): :math:`a_I = c\,h_I` with
+        :math:`h_I` the longest mesh edge at node I
+        (:func:`~skfem_meshfree.neighbours.nodal_spacing`).  Default
+        ``order + 1``.
+    kernel : str
+        ``"cubic"`` (box-support cubic B-spline, default), ``"quadratic"``,
+        ``"cubic-sphere"``, ``"quadratic-sphere"``.
+    integration : str
+        ``"gauss"``: the background element's Gauss rule.  (``"scni"`` and
+        ``"lbi"`` are planned and raise ``NotImplementedError``.)
+    intorder : int, optional
+        Gauss integration order; default ``2 * elem.maxdeg`` like
+        ``CellBasis``, so that the points coincide with an FE zone's.
+    boundary : {"fe", "interface"}
+        Which zone nodes keep FE functions, see above.  ``"fe"`` makes every
+        particle function vanish on the zone boundary (n = 1), so essential
+        conditions go through :func:`skfem.condense` and tractions through a
+        plain :class:`skfem.FacetBasis`; with ``"interface"`` use
+        :func:`~skfem_meshfree.condense_nodal`.
+
+    Raises
+    ------
+    InconsistentMomentError
+        If the reproducing conditions cannot be met at an integration point
+        (too few particles in view); the message names the point, its
+        element, what it sees and the smallest support that works there.
+
+    Examples
+    --------
+    >>> import numpy as np, skfem
+    >>> from skfem.models.poisson import laplace
+    >>> from skfem_meshfree import MeshfreeBasis
+    >>> m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
+    >>> m = m.with_subdomains({"fe": lambda x: x[0] < 0.5,
+    ...                        "mf": lambda x: x[0] >= 0.5})
+    >>> e = skfem.ElementQuad1()
+    >>> fe = skfem.Basis(m, e, elements="fe")
+    >>> mf = MeshfreeBasis(m, e, elements="mf", order=1, support=2.0)
+    >>> K = skfem.asm(laplace, [fe, mf])
+    >>> K.shape == (fe.N, fe.N)
+    True
+    """
+
+    def __init__(self, mesh, elem, elements=None, *, order=1, support=None,
+                 kernel="cubic", integration="gauss", intorder=None,
+                 boundary="fe"):
+        scalar = _check_mesh_element(mesh, elem)
+        if order not in (0, 1, 2):
+            raise ValueError(f"order={order!r}; the reproducing order must be "
+                             "0, 1 or 2.")
+        support = float(order + 1) if support is None else float(support)
+        if not np.isfinite(support) or support <= 0:
+            raise ValueError(f"support={support!r} must be a positive number "
+                             f"(typical: 1.5-2.5 for order 1, 2.5-3.5 for order 2).")
+        self.kind, self.spherical = parse_kernel(kernel)
+        super().__init__(mesh, elem, None, intorder, None, mesh.refdom)
+        self.scalar_elem = scalar
+        self.ncomp = elem.dim if isinstance(elem, ElementVector) else 1
+        self.order = int(order)
+        self.support = support
+        self.kernel = kernel
+        self.boundary = boundary
+        self.integration = integration
+        self.intorder = intorder
+
+        self.tind = (np.arange(mesh.nelements, dtype=np.int64) if elements is None
+                     else np.asarray(mesh.normalize_elements(elements), dtype=np.int64))
+        self.nelems = len(self.tind)
+        self.particles, self.fe_nodes = classify_nodes(mesh, self.tind, boundary)
+        self._is_fe = np.zeros(mesh.nvertices, dtype=bool)
+        self._is_fe[self.fe_nodes] = True
+        self.h = nodal_spacing(mesh, self.particles)
+        self.a = self.support * self.h
+        self._xp = np.ascontiguousarray(mesh.p[:, self.particles].T)
+        self._xf = np.ascontiguousarray(mesh.p.T)
+        self._diam = self._cell_diameter(self.tind)
+        if self.order > 1 and len(interface_nodes(mesh, self.tind)) > 0:
+            warnings.warn(
+                f"order={self.order} exceeds the FE order 1: particle functions no "
+                "longer vanish on interface edges, so the field is discontinuous "
+                "across the FE/meshfree interface (paper, 'Comment').",
+                stacklevel=2)
+
+        pts = integration_points(self, integration)
+        self.X, self.W = pts.X, pts.W
+        self.dx = pts.dx
+        self._xq = pts.x
+        nq = self.dx.shape[1]
+        cells = np.repeat(self.tind, nq)
+        ptr, nodes, val, grad = self._evaluate(
+            pts.x.reshape(mesh.dim(), -1).T, cells, pts.local)
+        loc_nodes, V, G = cell_layout(ptr, nodes, val, grad, self.nelems, nq)
+        self._set_layout(loc_nodes, V, G)
+        logger.info("MeshfreeBasis: %d particles, %d FE nodes, %d cells, "
+                    "%d local functions per cell.", len(self.particles),
+                    len(self.fe_nodes), self.nelems, self.Nbfun)
+
+    # -- construction ---------------------------------------------------------
+
+    def _cell_diameter(self, cells):
+        """Largest vertex distance of each cell (the monomial scale's base)."""
+        pv = self.mesh.p[:, self.mesh.t[:, cells]]  # (dim, nverts, ncells)
+        nv = pv.shape[1]
+        d = np.zeros(len(cells))
+        for i in range(nv):
+            for j in range(i + 1, nv):
+                d = np.maximum(d, np.linalg.norm(pv[:, i] - pv[:, j], axis=0))
+        return d
+
+    def _fe_functions(self, cells, local):
+        """FE functions of the cells' nodes at local points, shapes
+        ``(nloc, npts)`` and ``(nloc, dim, npts)``."""
+        X = local[:, :, None]
+        nloc = self.mesh.t.shape[0]
+        phi = np.empty((nloc, len(cells)))
+        dphi = np.empty((nloc, self.mesh.dim(), len(cells)))
+        for k in range(nloc):
+            f = self.scalar_elem.gbasis(self.mapping, X, k, tind=cells)[0]
+            phi[k] = f[:, 0]
+            dphi[k] = f.grad[:, :, 0]
+        return phi, dphi
+
+    def _evaluate(self, x, cells, local, gradient=True):
+        """All nonzero shape functions at points ``x`` (npts, dim) lying in
+        ``cells`` at local coordinates ``local`` (dim, npts).
+
+        Returns CSR by point: ``ptr``, global ``nodes``, values and gradients
+        ``(nentries, dim)``; particles first, then the FE nodes of the cell.
+        """
+        npts, dim = x.shape
+        pptr, pnbr = find_neighbours(x, self._xp, self.a, self.spherical)
+        # FE nodes of the containing element, eq. (1)
+        phi, dphi = self._fe_functions(cells, local)
+        tn = self.mesh.t[:, cells]  # (nloc, npts)
+        mask = self._is_fe[tn].T  # (npts, nloc)
+        fcount = mask.sum(axis=1)
+        fptr = np.concatenate(([0], np.cumsum(fcount)))
+        fnod = tn.T[mask]
+        fphi = phi.T[mask]
+        fdphi = np.moveaxis(dphi, 2, 0)[mask]  # (n, dim)
+        scale = self.support * self._cell_diameter(cells)
+        psi, dpsi, rank, resid = coupled_shape_functions(
+            x, scale, pptr, pnbr, self._xp, self.a, fptr, fnod, self._xf,
+            fphi, fdphi, self.order, self.kind, self.spherical, gradient)
+        bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
+        if len(bad):
+            self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
+        pcount = np.diff(pptr)
+        ptr = np.concatenate(([0], np.cumsum(pcount + fcount)))
+        n = ptr[-1]
+        # merge particles and FE nodes per point
+        is_p = np.zeros(n, dtype=bool)
+        pos_p = (np.repeat(ptr[:-1], pcount)
+                 + np.arange(len(pnbr)) - np.repeat(pptr[:-1], pcount))
+        is_p[pos_p] = True
+        nodes = np.empty(n, dtype=np.int64)
+        val = np.empty(n)
+        grad = np.empty((n, dim))
+        nodes[is_p] = self.particles[pnbr]
+        val[is_p] = psi
+        grad[is_p] = dpsi
+        nodes[~is_p] = fnod
+        val[~is_p] = fphi
+        grad[~is_p] = fdphi
+        return ptr, nodes, val, grad
+
+    def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad):
+        g = bad[0]
+        nseen = int(pptr[g + 1] - pptr[g])
+        nfe = int(fptr[g + 1] - fptr[g])
+        m = len(monomial_exponents(self.mesh.dim(), self.order))
+        cmin = self._smallest_working_support(x[g], cells[g])
+        hint = (f"support >= {cmin:.3g} makes it consistent"
+                if cmin is not None else
+                f"no support up to {self.support * 1.05 ** 59:.3g} works")
+        raise InconsistentMomentError(
+            f"Reproducing conditions of order {self.order} cannot be met at "
+            f"x = {np.array2string(x[g], precision=6)} (element {cells[g]} of the "
+            f"meshfree zone, {len(bad)} such points in all): it sees {nseen} "
+            f"particle(s) and {nfe} FE node(s) for {m} monomial terms "
+            f"(residual {resid[g]:.2e}) with support={self.support:g}. "
+            f"At this point {hint}; alternatively lower the order, or use "
+            f"boundary='interface' so that fewer nodes are FE nodes.")
+
+    def _smallest_working_support(self, x, cell):
+        """Smallest normalized support at which one point is consistent."""
+        for c in self.support * 1.05 ** np.arange(1, 60):
+            if self._consistent_with_support(x, cell, c):
+                return float(c)
+        return None
+
+    def _consistent_with_support(self, x, cell, c):
+        a = c * self.h
+        xx = x[None, :]
+        pptr, pnbr = find_neighbours(xx, self._xp, a, self.spherical)
+        local = self.mapping.invF(xx.T[:, :, None], tind=np.array([cell]))[:, :, 0]
+        phi, dphi = self._fe_functions(np.array([cell]), local)
+        tn = self.mesh.t[:, cell]
+        mask = self._is_fe[tn]
+        fnod = tn[mask]
+        fptr = np.array([0, len(fnod)])
+        *_, resid = coupled_shape_functions(
+            xx, np.array([c * self._cell_diameter(np.array([cell]))[0]]), pptr,
+            pnbr, self._xp, a, fptr, fnod, self._xf, phi[mask, 0],
+            dphi[mask, :, 0], self.order, self.kind, self.spherical, False)
+        return resid[0] <= CONSISTENCY_TOL
+
+    def _set_layout(self, loc_nodes, V, G):
+        nd = self.dofs.nodal_dofs  # (ncomp, nnodes)
+        nc = self.ncomp
+        self._loc_nodes = loc_nodes
+        if nc == 1:
+            self._element_dofs = nd[0][loc_nodes]
+            self.basis = [(DiscreteField(V[k], G[k]),) for k in range(len(V))]
+        else:
+            ed = np.empty((nc * len(loc_nodes), self.nelems), dtype=nd.dtype)
+            for c in range(nc):
+                ed[c::nc] = nd[c][loc_nodes]
+            self._element_dofs = ed
+            vals = component_views(V, nc)
+            grads = component_views(G, nc)
+            self.basis = [(DiscreteField(v, g),) for v, g in zip(vals, grads)]
+        self.Nbfun = len(self.basis)
+
+    # -- the AbstractBasis interface -------------------------------------------
+
+    @property
+    def element_dofs(self):
+        """Global DOFs of the local functions of each cell, (Nbfun, nelems)."""
+        return self._element_dofs
+
+    def default_parameters(self):
+        """Default ``w`` of the forms: ``x`` (points) and ``h`` (cell size)."""
+        return {"x": self.global_coordinates(), "h": self.mesh_parameters()}
+
+    def global_coordinates(self):
+        """Integration point coordinates as a DiscreteField (dim, nelems, nqp)."""
+        return DiscreteField(self._xq)
+
+    def mesh_parameters(self):
+        """Cell size :math:`|\\Omega_e|^{1/d}` at the integration points."""
+        vol = self.dx.sum(axis=1, keepdims=True)
+        return DiscreteField(np.broadcast_to(vol ** (1.0 / self.mesh.dim()),
+                                             self.dx.shape).copy())
+
+    def split_bases(self):
+        """Scalar bases of the components (for ``basis.split``)."""
+        if self.ncomp == 1:
+            return [self]
+        b = self.with_element(self.scalar_elem)
+        return [b] * self.ncomp
+
+    def with_element(self, elem):
+        """The same zone and parameters with another supported element."""
+        return type(self)(self.mesh, elem, elements=self.tind, order=self.order,
+                          support=self.support, kernel=self.kernel,
+                          integration=self.integration, intorder=self.intorder,
+                          boundary=self.boundary)
+
+    def project(self, interp, elements=None, dtype=None):
+        """L2 projection onto the basis (coefficients, zero off the zone)."""
+        from skfem.utils import condense, solve
+        M, f = self._projection(interp, dtype=dtype)
+        els = self.tind if elements is None else elements
+        return solve(*condense(M, f, I=self.get_dofs(elements=els)))
+
+    # -- point evaluation -------------------------------------------------------
+
+    def locate(self, x, tol=1e-9):
+        """Element of the zone containing each point, and local coordinates.
+
+        Candidates are the zone cells with the nearest centroids; a point on
+        a shared edge goes to any cell that holds it, a point within ``tol``
+        (in reference coordinates) outside the zone to the nearest cell.
+
+        Parameters
+        ----------
+        x : ndarray, (dim, npts)
+
+        Returns
+        -------
+        cells : ndarray, (npts,)
+        local : ndarray, (dim, npts)
+
+        Raises
+        ------
+        ValueError
+            If a point lies outside the meshfree zone.
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        npts = x.shape[1]
+        if not hasattr(self, "_centroid_tree"):
+            from scipy.spatial import cKDTree
+            c = self.mesh.p[:, self.mesh.t[:, self.tind]].mean(axis=1)
+            self._centroid_tree = cKDTree(c.T)
+        k = min(12, self.nelems)
+        _, cand = self._centroid_tree.query(x.T, k=k)
+        cand = self.tind[np.asarray(cand).reshape(npts, k)]
+        cells, local, margin = self._best_cell(x, cand)
+        bad = np.nonzero(margin < -tol)[0]
+        if len(bad):  # search the whole zone for the rest
+            for g in bad:
+                allc = self.tind[None, :]
+                cg, lg, mg = self._best_cell(x[:, [g]], allc)
+                cells[g], local[:, g], margin[g] = cg[0], lg[:, 0], mg[0]
+        bad = np.nonzero(margin < -tol)[0]
+        if len(bad):
+            raise ValueError(
+                f"{len(bad)} point(s) lie outside the meshfree zone, e.g. x = "
+                f"{np.array2string(x[:, bad[0]], precision=6)}; probes and "
+                "evaluation of a MeshfreeBasis work only inside its elements "
+                "(use the FE basis elsewhere).")
+        return cells, local
+
+    def _best_cell(self, x, cand):
+        """Among candidate cells (npts, k), the one holding each point best.
+
+        Returns the cell, the local coordinates and the margin (the smallest
+        reference coordinate distance to the element's boundary, negative
+        outside).
+        """
+        npts, k = cand.shape
+        dim = x.shape[0]
+        pv = self.mesh.p[:, self.mesh.t[:, cand.ravel()]]  # (dim, nv, npts*k)
+        lo, hi = pv.min(axis=1), pv.max(axis=1)
+        pad = 1e-8 * (hi - lo).max(axis=0)
+        xr = np.repeat(x, k, axis=1)
+        inbox = np.all((xr >= lo - pad) & (xr <= hi + pad), axis=0)
+        X = np.full((dim, npts * k), np.nan)
+        idx = np.nonzero(inbox)[0]
+        if len(idx):
+            try:
+                X[:, idx] = self.mapping.invF(xr[:, idx, None],
+                                              tind=cand.ravel()[idx])[:, :, 0]
+            except Exception:  # Newton failure on a distorted cell: one by one
+                for i in idx:
+                    try:
+                        X[:, i] = self.mapping.invF(xr[:, [i], None],
+                                                    tind=cand.ravel()[[i]])[:, 0, 0]
+                    except Exception:
+                        pass
+        if self.mesh.refdom.nnodes == dim + 1:  # simplex: barycentric margin
+            margin = np.minimum(X.min(axis=0), 1.0 - X.sum(axis=0))
+        else:  # [0, 1]^d
+            margin = np.minimum(X.min(axis=0), (1.0 - X).min(axis=0))
+        margin = np.where(np.isnan(margin), -np.inf, margin).reshape(npts, k)
+        best = np.argmax(margin, axis=1)
+        rows = np.arange(npts)
+        Xb = X.reshape(dim, npts, k)[:, rows, best]
+        return cand[rows, best], Xb, margin[rows, best]
+
+    def _csr_at(self, x, cells, local, gradient=False):
+        """Scalar shape functions at points as (values, gradients) CSR matrices
+        over nodes: ``npts x nvertices`` (gradients: one matrix per direction)."""
+        ptr, nodes, val, grad = self._evaluate(x.T, cells, local, gradient)
+        shape = (x.shape[1], self.mesh.nvertices)
+        V = csr_matrix((val, nodes, ptr), shape=shape)
+        if not gradient:
+            return V
+        return V, [csr_matrix((grad[:, d], nodes, ptr), shape=shape)
+                   for d in range(x.shape[0])]
+
+    def _expand_components(self, S):
+        """Node matrix (npts x nnodes) to DOF matrix (ncomp*npts x N),
+        rows ordered component by component like ``CellBasis.probes``."""
+        S = S.tocoo()
+        nd = self.dofs.nodal_dofs
+        npts = S.shape[0]
+        rows = np.concatenate([S.row + c * npts for c in range(self.ncomp)])
+        cols = np.concatenate([nd[c][S.col] for c in range(self.ncomp)])
+        data = np.tile(S.data, self.ncomp)
+        return coo_matrix((data, (rows, cols)),
+                          shape=(self.ncomp * npts, self.N))
+
+    def evaluate(self, x, cells=None):
+        r"""Scalar shape functions and gradients at points ``x`` (dim, npts).
+
+        ``cells`` optionally names the zone element containing each point
+        (otherwise it is searched for, see :meth:`locate`).
+
+        Returns
+        -------
+        values : scipy.sparse.csr_matrix, (npts, nvertices)
+            Entry ``(g, J)`` is the shape function of node ``J`` at point g:
+            :math:`\tilde\Psi_J` for a particle, :math:`\Phi_J` for an FE node.
+        gradients : list of csr_matrix
+            One matrix like ``values`` per coordinate direction.
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        if cells is None:
+            cells, local = self.locate(x)
+        else:
+            cells = np.asarray(cells, dtype=np.int64)
+            if not np.all(np.isin(cells, self.tind)):
+                raise ValueError("evaluate: every cell must be an element of the "
+                                 "meshfree zone.")
+            local = self.mapping.invF(x[:, :, None], tind=cells)[:, :, 0]
+        return self._csr_at(x, cells, local, gradient=True)
+
+    def probes(self, x):
+        """Matrix of all shape functions at points ``x`` (dim, npts) of the zone.
+
+        Acts on a coefficient vector to give the field at the points, like
+        :meth:`skfem.CellBasis.probes` (vector elements: rows component by
+        component).
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        cells, local = self.locate(x)
+        return self._expand_components(self._csr_at(x, cells, local))
+
+    def interpolator(self, y):
+        """Function that evaluates coefficient vector ``y`` at points (dim, npts)."""
+        def interp(x):
+            out = self.probes(x) @ y
+            return out if self.ncomp == 1 else out.reshape(self.ncomp, -1)
+        return interp
+
+    def point_source(self, x):
+        """Right-hand side of a unit point source at ``x`` (dim,)."""
+        return self.probes(np.asarray(x, dtype=np.float64)[:, None]).toarray()[0]
+
+    # -- nodal values, eq. (13) -------------------------------------------------
+
+    def _node_cells(self, nodes):
+        """A zone element containing each node, and the node's local coordinates."""
+        t = self.mesh.t[:, self.tind]
+        cell_of = np.full(self.mesh.nvertices, -1, dtype=np.int64)
+        for k in range(t.shape[0]):
+            cell_of[t[k]] = self.tind
+        cells = cell_of[nodes]
+        local = self.mapping.invF(self.mesh.p[:, nodes][:, :, None],
+                                  tind=cells)[:, :, 0]
+        return cells, local
+
+    def nodal_matrix(self):
+        r"""The transformation :math:`\hat{u} = A d` of eq. (13), (N x N).
+
+        Rows of particle DOFs hold :math:`\Psi_J(\mathbf{x}_I)`; every other
+        row (FE nodes, nodes outside the zone) is the identity.
+        """
+        if getattr(self, "_A", None) is None:
+            nodes = self.particles
+            if len(nodes):
+                cells, local = self._node_cells(nodes)
+                S = self._csr_at(self.mesh.p[:, nodes], cells, local)
+            else:
+                S = csr_matrix((0, self.mesh.nvertices))
+            T = self._expand_components(S).tocsr()
+            nd = self.dofs.nodal_dofs
+            rows = np.concatenate([nd[c][nodes] for c in range(self.ncomp)])
+            keep = np.ones(self.N, dtype=bool)
+            keep[rows] = False
+            eye = np.nonzero(keep)[0]
+            P = coo_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))),
+                           shape=(self.N, len(rows)))
+            E = coo_matrix((np.ones(len(eye)), (eye, eye)), shape=(self.N, self.N))
+            self._A = (P @ T + E).tocsr()
+        return self._A
+
+    def nodal_values(self, d):
+        r"""Nodal values :math:`\hat{u} = A d` (eq. 13) of coefficients ``d``.
+
+        FE-node and out-of-zone DOFs pass through unchanged.
+        """
+        return self.nodal_matrix() @ np.asarray(d)
+
+    def coefficients(self, u):
+        r"""Coefficients ``d`` with nodal values ``u``: :math:`d = A^{-1}\hat{u}`."""
+        from scipy.sparse.linalg import spsolve
+        u = np.asarray(u, dtype=np.float64)
+        A = self.nodal_matrix()
+        nd = self.dofs.nodal_dofs
+        P = np.concatenate([nd[c][self.particles] for c in range(self.ncomp)])
+        if len(P) == 0:
+            return u.copy()
+        O = np.setdiff1d(np.arange(self.N), P)
+        d = u.copy()
+        App = A[P][:, P].tocsc()
+        d[P] = np.atleast_1d(spsolve(App, u[P] - A[P][:, O] @ u[O]))
+        return d

@@ -1,0 +1,121 @@
+r"""Essential boundary conditions on nodal values: the transformation method.
+
+Particle coefficients are not nodal values, so ``u(x_I) = g_I`` at a particle
+is a constraint :math:`\sum_J \Psi_J(\mathbf{x}_I) d_J = g_I` on several
+coefficients (eq. 13).  :func:`condense_nodal` imposes
+:math:`\hat{u}_D = (A d)_D = g_D` exactly by eliminating :math:`d_D`:
+
+.. math::
+
+    d_D = A_{DD}^{-1}(g_D - A_{DF} d_F), \qquad
+    d = S d_F + d_0,
+
+and returns the reduced system :math:`S^T K S\, d_F = S^T (f - K d_0)` in the
+form :func:`skfem.solve` takes, so that ``solve(*condense_nodal(...))`` gives
+the full coefficient vector ``d``.  This is the "boundary='interface'" route;
+with ``boundary="fe"`` (eq. 17) all zone-boundary nodes keep FE functions and
+plain :func:`skfem.condense` does the same job.
+"""
+import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix, spmatrix
+from scipy.sparse.linalg import splu
+
+
+def _flatten(D):
+    if isinstance(D, dict):
+        return np.concatenate([_flatten(v) for v in D.values()])
+    if hasattr(D, "flatten") and not isinstance(D, np.ndarray):
+        return np.asarray(D.flatten())
+    if isinstance(D, (list, tuple)):
+        return np.concatenate([_flatten(v) for v in D])
+    return np.asarray(D).ravel()
+
+
+def condense_nodal(A, b, basis, D, x=None):
+    """Impose nodal values ``x[D]`` on the DOFs ``D`` of a (coupled) system.
+
+    Parameters
+    ----------
+    A : sparse matrix
+        Global matrix on ``basis``' DOF numbering.
+    b : ndarray or sparse matrix
+        Right-hand side, or the mass matrix of an eigenvalue problem (then
+        ``x`` must be zero).
+    basis : MeshfreeBasis
+        Supplies the nodal transformation (:meth:`MeshfreeBasis.nodal_matrix`).
+        DOFs outside its particles are ordinary (their nodal value is the
+        coefficient), so FE and FE-node DOFs may be in ``D`` too.
+    D : array_like or skfem DofsView
+        DOFs whose nodal values are prescribed.
+    x : ndarray, optional
+        Full-length vector; ``x[D]`` are the prescribed nodal values (zero if
+        omitted).
+
+    Returns
+    -------
+    tuple
+        ``(A_r, b_r, x0, I)`` for ``skfem.solve(*...)``, which returns the full
+        coefficient vector ``d`` (use :meth:`MeshfreeBasis.nodal_values` for
+        nodal values).
+
+    Examples
+    --------
+    >>> import numpy as np, skfem
+    >>> from skfem.models.poisson import laplace
+    >>> from skfem_meshfree import MeshfreeBasis, condense_nodal
+    >>> m = skfem.MeshLine(np.linspace(0, 1, 11))
+    >>> mf = MeshfreeBasis(m, skfem.ElementLineP1(), boundary="interface")
+    >>> K = skfem.asm(laplace, mf)
+    >>> g = np.zeros(mf.N); g[-1] = 1.0            # u(0) = 0, u(1) = 1
+    >>> d = skfem.solve(*condense_nodal(K, np.zeros(mf.N), mf, [0, 10], x=g))
+    >>> bool(np.allclose(mf.nodal_values(d), m.p[0]))
+    True
+    """
+    N = A.shape[0]
+    D = np.unique(_flatten(D).astype(np.int64))
+    if len(D) and (D.min() < 0 or D.max() >= N):
+        raise ValueError(f"DOF indices in D must lie in [0, {N}).")
+    x = np.zeros(N) if x is None else np.asarray(x, dtype=np.float64)
+    if x.shape != (N,):
+        raise ValueError(f"x must be a full-length vector of shape ({N},), "
+                         f"got {x.shape}.")
+    F = np.setdiff1d(np.arange(N), D)
+    T = basis.nodal_matrix().tocsr()
+    TD = T[D]
+    TDD = TD[:, D].tocsc()
+    TDF = TD[:, F].tocsc()
+    try:
+        lu = splu(TDD) if len(D) else None
+    except RuntimeError as err:
+        raise ValueError("The nodal transformation restricted to the constrained "
+                         "DOFs is singular: some prescribed nodal values are not "
+                         "independent (support too small at the boundary?).") from err
+    g = lu.solve(x[D]) if len(D) else np.zeros(0)
+    cols = np.unique(TDF.indices) if len(D) else np.zeros(0, dtype=np.int64)
+    if len(cols):
+        Gc = lu.solve(TDF[:, cols].toarray())
+        Gc[np.abs(Gc) < 1e-15 * np.abs(Gc).max(initial=1.0)] = 0.0
+        G = coo_matrix(Gc)
+        G = csr_matrix((G.data, (G.row, cols[G.col])), shape=(len(D), len(F)))
+    else:
+        G = csr_matrix((len(D), len(F)))
+    # S maps d_F to the full vector: rows F identity, rows D -G
+    PF = coo_matrix((np.ones(len(F)), (F, np.arange(len(F)))), shape=(N, len(F)))
+    PD = coo_matrix((np.ones(len(D)), (D, np.arange(len(D)))), shape=(N, len(D)))
+    S = (PF - PD @ G).tocsr()
+    d0 = np.zeros(N)
+    d0[D] = g
+    St = S.T.tocsr()
+    Ar = (St @ A @ S).tocsr()
+    if isinstance(b, spmatrix) or hasattr(b, "tocsr"):
+        if np.any(x[D] != 0):
+            raise ValueError("Eigenvalue problems take homogeneous constraints "
+                             "only (x[D] = 0).")
+        br = (St @ b @ S).tocsr()
+    else:
+        br = St @ (np.asarray(b, dtype=np.float64) - A @ d0)
+
+    def expand(z):
+        return S @ z + d0
+
+    return Ar, br, np.zeros(N), (np.arange(N), expand)

@@ -1,0 +1,344 @@
+r"""Coupled reproducing kernel shape functions, eq. (1)-(4) and (17).
+
+At an evaluation point :math:`\mathbf{x}` of a meshfree zone the
+approximation is
+
+.. math::
+
+    u^h(\mathbf{x}) = \sum_I \tilde\Psi_I(\mathbf{x}) d_I
+                    + \sum_J \Phi_J(\mathbf{x}) d_J
+
+with particles :math:`I` and FE nodes :math:`J` (eq. 1, 3; eq. 17 when the FE
+nodes include the essential boundary).  The particle functions (eq. 4) are
+
+.. math::
+
+    \tilde\Psi_I(\mathbf{x}) = \mathbf{c}(\mathbf{x})^T
+        \mathbf{H}\big((\mathbf{x}-\mathbf{x}_I)/a\big) w_{a_I}(\mathbf{x}-\mathbf{x}_I),
+    \qquad \mathbf{M}\mathbf{c} = \mathbf{b},
+
+    \mathbf{M} = \sum_I \mathbf{H}_I \mathbf{H}_I^T w_{a_I}, \qquad
+    \mathbf{b} = \mathbf{H}(\mathbf{0})
+               - \sum_J \Phi_J(\mathbf{x}) \mathbf{H}\big((\mathbf{x}-\mathbf{x}_J)/a\big),
+
+which is the reproducing condition eq. (2) written as a moment system.  The
+monomials :math:`\mathbf{H}` of total degree :math:`\le n` are shifted to the
+particle and scaled by *one* length :math:`a` per evaluation point (METHOD.md
+section 1), so that the reproducing conditions hold with varying supports.
+
+The moment system may be rank deficient yet consistent next to FE nodes; it is
+solved exactly on its range by a pivoted Cholesky factorization with a
+relative cut-off (:func:`solve_moment_system`), and the residual
+:math:`\|\mathbf{M}\mathbf{c} - \mathbf{b}\|_\infty` is returned so that the
+caller can refuse inconsistent systems.  Derivatives differentiate the moment
+system, :math:`\mathbf{M}\mathbf{c}_{,k} = \mathbf{b}_{,k} - \mathbf{M}_{,k}\mathbf{c}`,
+with the same factorization.
+"""
+import numba
+import numpy as np
+
+from .kernels import window_and_gradient
+
+#: Pivots below ``PIVOT_TOL * max(diag M)`` are treated as zero.
+PIVOT_TOL = 1e-12
+
+
+def monomial_exponents(dim, order):
+    """Exponents of the monomials of total degree ``<= order`` in ``dim`` variables.
+
+    Ordered by degree, e.g. 2D, order 2: 1, x, y, x², xy, y².
+
+    >>> monomial_exponents(2, 1).tolist()
+    [[0, 0], [1, 0], [0, 1]]
+    """
+    out = []
+    for deg in range(order + 1):
+        if dim == 1:
+            out.append((deg,))
+        elif dim == 2:
+            for j in range(deg + 1):
+                out.append((deg - j, j))
+        elif dim == 3:
+            for j in range(deg + 1):
+                for k in range(deg - j + 1):
+                    out.append((deg - j - k, k, j))
+        else:
+            raise ValueError(f"dim must be 1, 2 or 3, got {dim}")
+    return np.array(out, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def _monomials(s, exps, inv_scale, H, dH):
+    """H_k(s) = prod_d s_d^e_kd and dH_k/dx_d = (dH_k/ds_d) / scale."""
+    m, dim = exps.shape
+    for k in range(m):
+        v = 1.0
+        for d in range(dim):
+            e = exps[k, d]
+            if e > 0:
+                v *= s[d] ** e
+        H[k] = v
+        for d in range(dim):
+            e = exps[k, d]
+            if e == 0:
+                dH[d, k] = 0.0
+                continue
+            g = e * s[d] ** (e - 1) * inv_scale
+            for dd in range(dim):
+                if dd != d and exps[k, dd] > 0:
+                    g *= s[dd] ** exps[k, dd]
+            dH[d, k] = g
+
+
+@numba.njit(cache=True)
+def _pivoted_cholesky(M, L, piv, tol):
+    """Pivoted Cholesky of a PSD matrix, ``M[piv][:, piv] = L L^T`` on its rank.
+
+    Returns the numerical rank r (pivots below ``tol * max diag`` stop it).
+    """
+    m = M.shape[0]
+    for i in range(m):
+        piv[i] = i
+        for j in range(m):
+            L[i, j] = M[i, j]
+    maxd = 0.0
+    for i in range(m):
+        if M[i, i] > maxd:
+            maxd = M[i, i]
+    if maxd <= 0.0:
+        return 0
+    for k in range(m):
+        j = k
+        for i in range(k + 1, m):
+            if L[i, i] > L[j, j]:
+                j = i
+        if L[j, j] <= tol * maxd:
+            return k
+        if j != k:
+            for i in range(m):
+                t = L[k, i]
+                L[k, i] = L[j, i]
+                L[j, i] = t
+            for i in range(m):
+                t = L[i, k]
+                L[i, k] = L[i, j]
+                L[i, j] = t
+            t = piv[k]
+            piv[k] = piv[j]
+            piv[j] = t
+        L[k, k] = np.sqrt(L[k, k])
+        for i in range(k + 1, m):
+            L[i, k] /= L[k, k]
+        for jj in range(k + 1, m):
+            for i in range(k + 1, m):
+                L[i, jj] -= L[i, k] * L[jj, k]
+    return m
+
+
+@numba.njit(cache=True)
+def _solve_basic(L, piv, r, b, c, tmp):
+    """Basic solution of M c = b on the pivoted rank-r factor (others zero)."""
+    m = b.shape[0]
+    for i in range(r):
+        v = b[piv[i]]
+        for j in range(i):
+            v -= L[i, j] * tmp[j]
+        tmp[i] = v / L[i, i]
+    for i in range(r - 1, -1, -1):
+        v = tmp[i]
+        for j in range(i + 1, r):
+            v -= L[j, i] * tmp[j]
+        tmp[i] = v / L[i, i]
+    for i in range(m):
+        c[i] = 0.0
+    for i in range(r):
+        c[piv[i]] = tmp[i]
+
+
+def solve_moment_system(M, b, tol=PIVOT_TOL):
+    """Solve ``M c = b`` exactly on the range of a PSD moment matrix.
+
+    A Python entry point to the factorization used per point in
+    :func:`coupled_shape_functions`, for tests and for the curious.
+
+    Returns
+    -------
+    c : ndarray
+        A solution (zero on the non-pivot entries).
+    rank : int
+        Numerical rank.
+    residual : float
+        :math:`\\|M c - b\\|_\\infty`; large means inconsistent.
+    """
+    M = np.ascontiguousarray(M, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    m = len(b)
+    L = np.empty((m, m))
+    piv = np.empty(m, dtype=np.int64)
+    r = _pivoted_cholesky(M, L, piv, tol)
+    c = np.empty(m)
+    _solve_basic(L, piv, r, b, c, np.empty(m))
+    return c, r, float(np.max(np.abs(M @ c - b), initial=0.0))
+
+
+@numba.njit(cache=True)
+def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
+                    exps, kind, spherical, need_grad, tol,
+                    psi, dpsi, rank, resid):
+    npts, dim = x.shape
+    m = exps.shape[0]
+    M = np.empty((m, m))
+    dM = np.empty((dim, m, m))
+    b = np.empty(m)
+    db = np.empty((dim, m))
+    L = np.empty((m, m))
+    piv = np.empty(m, dtype=np.int64)
+    c = np.empty(m)
+    dc = np.empty((dim, m))
+    rhs = np.empty(m)
+    tmp = np.empty(m)
+    H = np.empty(m)
+    dH = np.empty((dim, m))
+    s = np.empty(dim)
+    dxv = np.empty(dim)
+    gw = np.empty(dim)
+    for g in range(npts):
+        inv = 1.0 / scale[g]
+        M[:, :] = 0.0
+        dM[:, :, :] = 0.0
+        # moment matrix, eq. (4)
+        for p in range(ptr[g], ptr[g + 1]):
+            I = nbr[p]
+            for d in range(dim):
+                dxv[d] = x[g, d] - xp[I, d]
+                s[d] = dxv[d] * inv
+            w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
+            _monomials(s, exps, inv, H, dH)
+            for i in range(m):
+                for j in range(m):
+                    M[i, j] += H[i] * H[j] * w
+            if need_grad:
+                for d in range(dim):
+                    for i in range(m):
+                        for j in range(m):
+                            dM[d, i, j] += ((dH[d, i] * H[j] + H[i] * dH[d, j]) * w
+                                            + H[i] * H[j] * gw[d])
+        # right-hand side: H(0) minus what the FE nodes reproduce, eq. (2)
+        for i in range(m):
+            b[i] = 0.0
+            for d in range(dim):
+                db[d, i] = 0.0
+        b[0] = 1.0
+        for q in range(fptr[g], fptr[g + 1]):
+            J = fnod[q]
+            for d in range(dim):
+                s[d] = (x[g, d] - xf[J, d]) * inv
+            _monomials(s, exps, inv, H, dH)
+            for i in range(m):
+                b[i] -= phi[q] * H[i]
+                if need_grad:
+                    for d in range(dim):
+                        db[d, i] -= dphi[q, d] * H[i] + phi[q] * dH[d, i]
+        r = _pivoted_cholesky(M, L, piv, tol)
+        rank[g] = r
+        _solve_basic(L, piv, r, b, c, tmp)
+        res = 0.0
+        for i in range(m):
+            v = -b[i]
+            for j in range(m):
+                v += M[i, j] * c[j]
+            if abs(v) > res:
+                res = abs(v)
+        resid[g] = res
+        if need_grad:
+            for d in range(dim):
+                for i in range(m):
+                    v = db[d, i]
+                    for j in range(m):
+                        v -= dM[d, i, j] * c[j]
+                    rhs[i] = v
+                _solve_basic(L, piv, r, rhs, dc[d], tmp)
+        # shape functions and gradients
+        for p in range(ptr[g], ptr[g + 1]):
+            I = nbr[p]
+            for d in range(dim):
+                dxv[d] = x[g, d] - xp[I, d]
+                s[d] = dxv[d] * inv
+            w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
+            _monomials(s, exps, inv, H, dH)
+            cH = 0.0
+            for i in range(m):
+                cH += c[i] * H[i]
+            psi[p] = cH * w
+            if need_grad:
+                for d in range(dim):
+                    v = 0.0
+                    for i in range(m):
+                        v += dc[d, i] * H[i] + c[i] * dH[d, i]
+                    dpsi[p, d] = v * w + cH * gw[d]
+
+
+def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
+                            dphi, order, kind=0, spherical=False,
+                            gradient=True, tol=PIVOT_TOL):
+    r"""Particle shape functions :math:`\tilde\Psi_I` of eq. (4) at many points.
+
+    All arrays are plain; neighbours are in CSR layout by point.
+
+    Parameters
+    ----------
+    x : ndarray, (npts, dim)
+        Evaluation points.
+    scale : ndarray, (npts,)
+        Length that scales the monomials at each point.
+    ptr, nbr : ndarray
+        Particles seen by point ``g``: ``nbr[ptr[g]:ptr[g+1]]`` (rows of ``xp``).
+    xp, ap : ndarray
+        Particle coordinates ``(npart, dim)`` and support radii ``(npart,)``.
+    fptr, fnod : ndarray
+        FE nodes at point ``g``: ``fnod[fptr[g]:fptr[g+1]]`` (rows of ``xf``).
+    xf : ndarray, (nfe, dim)
+        FE node coordinates.
+    phi, dphi : ndarray
+        :math:`\Phi_J(\mathbf{x}_g)` and its gradient for each FE entry,
+        shapes ``(nfe_entries,)`` and ``(nfe_entries, dim)``.
+    order : int
+        Reproducing order n.
+    kind, spherical
+        Window, see :func:`skfem_meshfree.kernels.parse_kernel`.
+    gradient : bool
+        Also compute gradients.
+    tol : float
+        Relative pivot cut-off of the moment matrix.
+
+    Returns
+    -------
+    psi : ndarray, (npairs,)
+    dpsi : ndarray, (npairs, dim)
+    rank : ndarray, (npts,)
+        Numerical rank of each moment matrix.
+    residual : ndarray, (npts,)
+        :math:`\|\mathbf{M}\mathbf{c}-\mathbf{b}\|_\infty`, the violation of
+        the reproducing conditions (0 up to round-off when consistent).
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    dim = x.shape[1]
+    exps = monomial_exponents(dim, order)
+    npairs = len(nbr)
+    psi = np.empty(npairs)
+    dpsi = np.zeros((npairs, dim))
+    rank = np.empty(x.shape[0], dtype=np.int64)
+    resid = np.empty(x.shape[0])
+    _coupled_kernel(x, np.ascontiguousarray(scale, dtype=np.float64),
+                    np.ascontiguousarray(ptr, dtype=np.int64),
+                    np.ascontiguousarray(nbr, dtype=np.int64),
+                    np.ascontiguousarray(xp, dtype=np.float64),
+                    np.ascontiguousarray(ap, dtype=np.float64),
+                    np.ascontiguousarray(fptr, dtype=np.int64),
+                    np.ascontiguousarray(fnod, dtype=np.int64),
+                    np.ascontiguousarray(xf, dtype=np.float64).reshape(-1, dim),
+                    np.ascontiguousarray(phi, dtype=np.float64),
+                    np.ascontiguousarray(dphi, dtype=np.float64).reshape(-1, dim),
+                    exps, int(kind), bool(spherical), bool(gradient), float(tol),
+                    psi, dpsi, rank, resid)
+    return psi, dpsi, rank, resid
