@@ -36,6 +36,10 @@ Examples
 import numba
 import numpy as np
 
+#: LLVM fast-math flags of the hot loops: reassociation and fused multiply-add,
+#: but no assumption that values are finite (so NaN/inf still propagate).
+FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+
 #: Kernel names accepted by :class:`~skfem_meshfree.MeshfreeBasis`, mapped to
 #: ``(spline id, spherical support?)``.
 KERNELS = {
@@ -64,7 +68,7 @@ def parse_kernel(kernel):
         ) from None
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def spline(z, kind):
     """Value and derivative of the 1D B-spline window at ``z >= 0``.
 
@@ -85,7 +89,7 @@ def spline(z, kind):
     return 0.0, 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def window_and_gradient(dx, a, kind, spherical, grad):
     """Window value ``w`` and its gradient ``grad`` (filled in place).
 

@@ -37,7 +37,7 @@ with the same factorization.
 import numba
 import numpy as np
 
-from .kernels import window_and_gradient
+from .kernels import FASTMATH, window_and_gradient
 
 #: Pivots below ``PIVOT_TOL * max(diag M)`` are treated as zero.
 PIVOT_TOL = 1e-12
@@ -67,26 +67,32 @@ def monomial_exponents(dim, order):
     return np.array(out, dtype=np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def _ipow(v, e):
+    out = 1.0
+    for _ in range(e):
+        out *= v
+    return out
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _monomials(s, exps, inv_scale, H, dH):
     """H_k(s) = prod_d s_d^e_kd and dH_k/dx_d = (dH_k/ds_d) / scale."""
     m, dim = exps.shape
     for k in range(m):
         v = 1.0
         for d in range(dim):
-            e = exps[k, d]
-            if e > 0:
-                v *= s[d] ** e
+            v *= _ipow(s[d], exps[k, d])
         H[k] = v
         for d in range(dim):
             e = exps[k, d]
             if e == 0:
                 dH[d, k] = 0.0
                 continue
-            g = e * s[d] ** (e - 1) * inv_scale
+            g = e * _ipow(s[d], e - 1) * inv_scale
             for dd in range(dim):
-                if dd != d and exps[k, dd] > 0:
-                    g *= s[dd] ** exps[k, dd]
+                if dd != d:
+                    g *= _ipow(s[dd], exps[k, dd])
             dH[d, k] = g
 
 
@@ -181,16 +187,31 @@ def solve_moment_system(M, b, tol=PIVOT_TOL):
     return c, r, float(np.max(np.abs(M @ c - b), initial=0.0))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                     exps, kind, spherical, need_grad, tol,
                     psi, dpsi, rank, resid):
+    """Eq. (4) at every point, in three passes over the point's particles.
+
+    1. window, monomials (kept), moment matrix M (upper triangle);
+    2. after M c = b: values, and r_k = M_{,k} c accumulated pair by pair
+       (O(m) per pair instead of forming M_{,k});
+    3. after M c_{,k} = b_{,k} - r_k: gradients.
+    """
     npts, dim = x.shape
     m = exps.shape[0]
+    maxn = 0
+    for g in range(npts):
+        if ptr[g + 1] - ptr[g] > maxn:
+            maxn = ptr[g + 1] - ptr[g]
+    Wv = np.empty(maxn)
+    GW = np.empty((maxn, dim))
+    HH = np.empty((maxn, m))
+    DH = np.empty((maxn, dim, m))
     M = np.empty((m, m))
-    dM = np.empty((dim, m, m))
     b = np.empty(m)
     db = np.empty((dim, m))
+    r = np.empty((dim, m))
     L = np.empty((m, m))
     piv = np.empty(m, dtype=np.int64)
     c = np.empty(m)
@@ -204,25 +225,33 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
     gw = np.empty(dim)
     for g in range(npts):
         inv = 1.0 / scale[g]
-        M[:, :] = 0.0
-        dM[:, :, :] = 0.0
-        # moment matrix, eq. (4)
-        for p in range(ptr[g], ptr[g + 1]):
-            I = nbr[p]
+        p0 = ptr[g]
+        n = ptr[g + 1] - p0
+        for i in range(m):
+            for j in range(m):
+                M[i, j] = 0.0
+        # pass 1: moment matrix, eq. (4)
+        for q in range(n):
+            I = nbr[p0 + q]
             for d in range(dim):
                 dxv[d] = x[g, d] - xp[I, d]
                 s[d] = dxv[d] * inv
             w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
             _monomials(s, exps, inv, H, dH)
+            Wv[q] = w
+            for d in range(dim):
+                GW[q, d] = gw[d]
             for i in range(m):
-                for j in range(m):
-                    M[i, j] += H[i] * H[j] * w
-            if need_grad:
+                HH[q, i] = H[i]
                 for d in range(dim):
-                    for i in range(m):
-                        for j in range(m):
-                            dM[d, i, j] += ((dH[d, i] * H[j] + H[i] * dH[d, j]) * w
-                                            + H[i] * H[j] * gw[d])
+                    DH[q, d, i] = dH[d, i]
+            for i in range(m):
+                hw = H[i] * w
+                for j in range(i, m):
+                    M[i, j] += hw * H[j]
+        for i in range(m):
+            for j in range(i):
+                M[i, j] = M[j, i]
         # right-hand side: H(0) minus what the FE nodes reproduce, eq. (2)
         for i in range(m):
             b[i] = 0.0
@@ -239,9 +268,9 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                 if need_grad:
                     for d in range(dim):
                         db[d, i] -= dphi[q, d] * H[i] + phi[q] * dH[d, i]
-        r = _pivoted_cholesky(M, L, piv, tol)
-        rank[g] = r
-        _solve_basic(L, piv, r, b, c, tmp)
+        rk = _pivoted_cholesky(M, L, piv, tol)
+        rank[g] = rk
+        _solve_basic(L, piv, rk, b, c, tmp)
         res = 0.0
         for i in range(m):
             v = -b[i]
@@ -250,32 +279,41 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
             if abs(v) > res:
                 res = abs(v)
         resid[g] = res
-        if need_grad:
-            for d in range(dim):
-                for i in range(m):
-                    v = db[d, i]
-                    for j in range(m):
-                        v -= dM[d, i, j] * c[j]
-                    rhs[i] = v
-                _solve_basic(L, piv, r, rhs, dc[d], tmp)
-        # shape functions and gradients
-        for p in range(ptr[g], ptr[g + 1]):
-            I = nbr[p]
-            for d in range(dim):
-                dxv[d] = x[g, d] - xp[I, d]
-                s[d] = dxv[d] * inv
-            w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
-            _monomials(s, exps, inv, H, dH)
+        # pass 2: values; r_k = M_{,k} c
+        for d in range(dim):
+            for i in range(m):
+                r[d, i] = 0.0
+        for q in range(n):
+            w = Wv[q]
             cH = 0.0
             for i in range(m):
-                cH += c[i] * H[i]
-            psi[p] = cH * w
+                cH += c[i] * HH[q, i]
+            psi[p0 + q] = cH * w
             if need_grad:
                 for d in range(dim):
-                    v = 0.0
+                    cdH = 0.0
                     for i in range(m):
-                        v += dc[d, i] * H[i] + c[i] * dH[d, i]
-                    dpsi[p, d] = v * w + cH * gw[d]
+                        cdH += c[i] * DH[q, d, i]
+                    a1 = cH * w
+                    a2 = cdH * w
+                    a3 = cH * GW[q, d]
+                    for i in range(m):
+                        r[d, i] += DH[q, d, i] * a1 + HH[q, i] * (a2 + a3)
+                    dpsi[p0 + q, d] = a2 + a3  # completed in pass 3
+        if not need_grad:
+            continue
+        for d in range(dim):
+            for i in range(m):
+                rhs[i] = db[d, i] - r[d, i]
+            _solve_basic(L, piv, rk, rhs, dc[d], tmp)
+        # pass 3: gradients, grad Psi = (c_k . H) w + c . (H w)_k
+        for q in range(n):
+            w = Wv[q]
+            for d in range(dim):
+                v = 0.0
+                for i in range(m):
+                    v += dc[d, i] * HH[q, i]
+                dpsi[p0 + q, d] += v * w
 
 
 def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
