@@ -3,8 +3,10 @@
 An implementation of the coupled FE / mesh-free method of Wu, Botkin and Wang
 (LS-DYNA) as a scikit-fem basis.  See :class:`MeshfreeBasis`.
 """
+from .assembly import set_fast_assembly
 from .basis import InconsistentMomentError, MeshfreeBasis
 from .constraints import condense_nodal
 
-__all__ = ["MeshfreeBasis", "InconsistentMomentError", "condense_nodal"]
+__all__ = ["MeshfreeBasis", "InconsistentMomentError", "condense_nodal",
+           "set_fast_assembly"]
 __version__ = "0.1.0"

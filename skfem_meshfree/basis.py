@@ -22,7 +22,7 @@ from skfem.element import DiscreteField
 
 from .integration import integration_points
 from .kernels import parse_kernel
-from .layout import cell_layout, component_views
+from .layout import cell_layout, component_views, merge_by_point
 from .neighbours import find_neighbours, nodal_spacing
 from .rk import coupled_shape_functions, monomial_exponents
 from .zones import classify_nodes, interface_nodes
@@ -187,8 +187,8 @@ class MeshfreeBasis(AbstractBasis):
         cells = np.repeat(self.tind, nq)
         ptr, nodes, val, grad = self._evaluate(
             pts.x.reshape(mesh.dim(), -1).T, cells, pts.local)
-        loc_nodes, V, G = cell_layout(ptr, nodes, val, grad, self.nelems, nq)
-        self._set_layout(loc_nodes, V, G)
+        loc_nodes, V, G, counts = cell_layout(ptr, nodes, val, grad, self.nelems, nq)
+        self._set_layout(loc_nodes, V, G, counts)
         logger.info("MeshfreeBasis: %d particles, %d FE nodes, %d cells, "
                     "%d local functions per cell.", len(self.particles),
                     len(self.fe_nodes), self.nelems, self.Nbfun)
@@ -243,24 +243,9 @@ class MeshfreeBasis(AbstractBasis):
         bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
         if len(bad):
             self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
-        pcount = np.diff(pptr)
-        ptr = np.concatenate(([0], np.cumsum(pcount + fcount)))
-        n = ptr[-1]
-        # merge particles and FE nodes per point
-        is_p = np.zeros(n, dtype=bool)
-        pos_p = (np.repeat(ptr[:-1], pcount)
-                 + np.arange(len(pnbr)) - np.repeat(pptr[:-1], pcount))
-        is_p[pos_p] = True
-        nodes = np.empty(n, dtype=np.int64)
-        val = np.empty(n)
-        grad = np.empty((n, dim))
-        nodes[is_p] = self.particles[pnbr]
-        val[is_p] = psi
-        grad[is_p] = dpsi
-        nodes[~is_p] = fnod
-        val[~is_p] = fphi
-        grad[~is_p] = fdphi
-        return ptr, nodes, val, grad
+        return merge_by_point(pptr, self.particles[pnbr], psi, dpsi, fptr,
+                              fnod.astype(np.int64), fphi,
+                              np.ascontiguousarray(fdphi))
 
     def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad):
         g = bad[0]
@@ -303,10 +288,11 @@ class MeshfreeBasis(AbstractBasis):
             dphi[mask, :, 0], self.order, self.kind, self.spherical, False)
         return resid[0] <= CONSISTENCY_TOL
 
-    def _set_layout(self, loc_nodes, V, G):
+    def _set_layout(self, loc_nodes, V, G, counts):
         nd = self.dofs.nodal_dofs  # (ncomp, nnodes)
         nc = self.ncomp
-        self._loc_nodes = loc_nodes
+        # scalar node functions by cell: what the assembly fast path reads
+        self._loc_nodes, self._V, self._G, self._counts = loc_nodes, V, G, counts
         if nc == 1:
             self._element_dofs = nd[0][loc_nodes]
             self.basis = [(DiscreteField(V[k], G[k]),) for k in range(len(V))]

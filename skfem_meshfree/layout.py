@@ -48,6 +48,34 @@ def _fill(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G):
                 loc_nodes[k, e] = first
 
 
+@numba.njit(cache=True)
+def merge_by_point(pptr, pnodes, pval, pgrad, fptr, fnodes, fval, fgrad):
+    """Concatenate two CSR-by-point tables (particles, then FE nodes)."""
+    npts = len(pptr) - 1
+    dim = pgrad.shape[1]
+    ptr = np.empty(npts + 1, dtype=np.int64)
+    ptr[0] = 0
+    for g in range(npts):
+        ptr[g + 1] = ptr[g] + (pptr[g + 1] - pptr[g]) + (fptr[g + 1] - fptr[g])
+    n = ptr[npts]
+    nodes = np.empty(n, dtype=np.int64)
+    val = np.empty(n)
+    grad = np.empty((n, dim))
+    for g in range(npts):
+        o = ptr[g]
+        for p in range(pptr[g], pptr[g + 1]):
+            nodes[o] = pnodes[p]
+            val[o] = pval[p]
+            grad[o] = pgrad[p]
+            o += 1
+        for p in range(fptr[g], fptr[g + 1]):
+            nodes[o] = fnodes[p]
+            val[o] = fval[p]
+            grad[o] = fgrad[p]
+            o += 1
+    return ptr, nodes, val, grad
+
+
 def cell_layout(ptr, nodes, val, grad, ncells, nq):
     """Arrange point-wise shape functions by cell.
 
@@ -64,6 +92,9 @@ def cell_layout(ptr, nodes, val, grad, ncells, nq):
         Node of each local function (padding repeats a node of the cell).
     V : ndarray, (nbfun, ncells, nq)
     G : ndarray, (nbfun, dim, ncells, nq)
+    counts : ndarray, (ncells,)
+        Number of real (unpadded) local functions of each cell; they come
+        first.
     """
     dim = grad.shape[1]
     slot = np.empty(len(nodes), dtype=np.int64)
@@ -74,7 +105,7 @@ def cell_layout(ptr, nodes, val, grad, ncells, nq):
     V = np.zeros((nbfun, ncells, nq))
     G = np.zeros((nbfun, dim, ncells, nq))
     _fill(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G)
-    return loc_nodes, V, G
+    return loc_nodes, V, G, counts
 
 
 def component_views(blocks, ncomp):

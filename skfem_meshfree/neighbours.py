@@ -3,8 +3,6 @@
 Kernels are Lagrangian: supports and neighbour lists are built once, in the
 reference configuration, with :class:`scipy.spatial.cKDTree`.
 """
-from itertools import chain
-
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -41,12 +39,26 @@ def nodal_spacing(mesh, nodes=None):
     return h if nodes is None else h[nodes]
 
 
+def _support_groups(ap, ratio=1.5):
+    """Particles in groups whose support radii differ by at most ``ratio``."""
+    order = np.argsort(ap, kind="stable")
+    groups, start = [], 0
+    for k in range(1, len(order) + 1):
+        if k == len(order) or ap[order[k]] > ratio * ap[order[start]]:
+            groups.append(order[start:k])
+            start = k
+    return groups
+
+
 def find_neighbours(x, xp, ap, spherical=False):
     """Particles whose support contains each point, in CSR layout by point.
 
     A particle is a neighbour of ``x`` if ``|x - x_I| < a_I`` in the max norm
     (box support) or the Euclidean norm (spherical support); the window is
     zero on and beyond the support's edge, so such particles are left out.
+    Particles are searched in groups of similar support radius (within a
+    factor 1.5), each with :meth:`scipy.spatial.cKDTree.sparse_distance_matrix`
+    at the group's largest radius, so graded meshes cost little extra.
 
     Parameters
     ----------
@@ -67,21 +79,21 @@ def find_neighbours(x, xp, ap, spherical=False):
         ascending.
     """
     npts = x.shape[0]
-    if len(xp) == 0 or npts == 0:
+    npart = len(xp)
+    if npart == 0 or npts == 0:
         return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     p = 2 if spherical else np.inf
     tree = cKDTree(x)
-    lists = tree.query_ball_point(xp, r=ap, p=p, return_sorted=False)
-    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
-    pts = np.fromiter(chain.from_iterable(lists), dtype=np.int64,
-                      count=int(counts.sum()))
-    part = np.repeat(np.arange(len(xp), dtype=np.int64), counts)
-    d = x[pts] - xp[part]
-    dist = np.linalg.norm(d, axis=1) if spherical else np.max(np.abs(d), axis=1)
-    keep = dist < ap[part]
-    pts, part = pts[keep], part[keep]
-    order = np.lexsort((part, pts))
-    pts, part = pts[order], part[order]
+    keys = []
+    for grp in _support_groups(ap):
+        sub = cKDTree(xp[grp])
+        S = tree.sparse_distance_matrix(sub, float(ap[grp].max()), p=p,
+                                        output_type="ndarray")
+        part = grp[S["j"]]
+        keep = S["v"] < ap[part]
+        keys.append(S["i"][keep].astype(np.int64) * npart + part[keep])
+    key = np.sort(np.concatenate(keys))
+    pts, part = np.divmod(key, npart)
     ptr = np.zeros(npts + 1, dtype=np.int64)
-    np.add.at(ptr, pts + 1, 1)
-    return np.cumsum(ptr), part
+    np.cumsum(np.bincount(pts, minlength=npts), out=ptr[1:])
+    return ptr, part
