@@ -29,7 +29,7 @@ import numpy as np
 import skfem
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
-from skfem_meshfree import MeshfreeBasis
+from skfem_meshfree import MeshfreeBasis, set_fast_assembly
 from skfem_meshfree.neighbours import find_neighbours
 from skfem_meshfree.rk import coupled_shape_functions
 
@@ -95,6 +95,14 @@ def assembly(n):
         out[name] = {"time_basis": tb, "time_asm": ta, "nnz": int(K.nnz),
                      "Nbfun": int(basis.Nbfun), "asm_time_per_nnz": ta / K.nnz,
                      "total_time_per_nnz": (ta + tb) / K.nnz}
+        if name == "meshfree":  # scikit-fem's generic loop on the same basis
+            set_fast_assembly(False)
+            t = time.perf_counter()
+            K2 = skfem.asm(form, basis)
+            out[name]["time_asm_generic"] = time.perf_counter() - t
+            set_fast_assembly(True)
+            out[name]["max_rel_diff_generic"] = float(abs(K - K2).max() / abs(K2).max())
+            del K2
         del basis, K
     for name, make in makers:  # memory pass: tracemalloc peaks
         basis, _, pb = _peak(make)
@@ -105,6 +113,9 @@ def assembly(n):
         del basis
     out["ratio_asm_time_per_nnz"] = (out["meshfree"]["asm_time_per_nnz"]
                                      / out["fe"]["asm_time_per_nnz"])
+    out["ratio_generic_asm_time_per_nnz"] = (
+        out["meshfree"]["time_asm_generic"] / out["meshfree"]["nnz"]
+        / out["fe"]["asm_time_per_nnz"])
     out["ratio_total_time_per_nnz"] = (out["meshfree"]["total_time_per_nnz"]
                                        / out["fe"]["total_time_per_nnz"])
     out["n"] = n
@@ -116,8 +127,10 @@ import time; t = time.perf_counter()
 import numpy as np, skfem
 from skfem_meshfree import MeshfreeBasis
 m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 1, 5))
+from skfem.models.poisson import laplace
 b = MeshfreeBasis(m, skfem.ElementQuad1(), order=1)
 b.probes(np.array([[0.3], [0.4]]))
+skfem.asm(laplace, b)
 print(time.perf_counter() - t)
 """
 
@@ -155,6 +168,9 @@ def main(argv=None):
               f"{r['time_asm']:.2f} s, nnz {r['nnz']}, Nbfun {r['Nbfun']}, "
               f"asm/nnz {r['asm_time_per_nnz'] * 1e9:.1f} ns, peak basis "
               f"{r['peak_basis_MB']:.0f} MB, peak asm {r['peak_asm_MB']:.0f} MB")
+    print(f"meshfree generic asm (fast path off): {a['meshfree']['time_asm_generic']:.2f} s, "
+          f"{a['ratio_generic_asm_time_per_nnz']:.2f}x FE per nonzero; matrices differ by "
+          f"{a['meshfree']['max_rel_diff_generic']:.1e} (relative)")
     print(f"meshfree/FE asm time per nonzero: {a['ratio_asm_time_per_nnz']:.2f}x; "
           f"(basis + asm) per nonzero: {a['ratio_total_time_per_nnz']:.2f}x")
     j = res["jit"]

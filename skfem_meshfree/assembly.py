@@ -99,7 +99,9 @@ def _pattern(loc_nodes, counts, nnodes):
     for i in range(nnodes):
         cnt[i + 1] += cnt[i]
     cells = np.empty(cnt[nnodes], dtype=np.int64)
-    fill = cnt[:-1].copy()
+    fill = np.empty(nnodes, dtype=np.int64)
+    for i in range(nnodes):
+        fill[i] = cnt[i]
     for e in range(nt):
         for k in range(counts[e]):
             n = loc_nodes[k, e]
@@ -118,7 +120,8 @@ def _pattern(loc_nodes, counts, nnodes):
                     c += 1
         indptr[r + 1] = indptr[r] + c
     indices = np.empty(indptr[nnodes], dtype=np.int64)
-    mark[:] = -1
+    for i in range(nnodes):
+        mark[i] = -1
     for r in range(nnodes):
         pos = indptr[r]
         for p in range(cnt[r], cnt[r + 1]):
@@ -129,7 +132,13 @@ def _pattern(loc_nodes, counts, nnodes):
                     mark[n] = r
                     indices[pos] = n
                     pos += 1
-        indices[indptr[r]:indptr[r + 1]] = np.sort(indices[indptr[r]:indptr[r + 1]])
+        for i in range(indptr[r] + 1, indptr[r + 1]):  # insertion sort of the row
+            v = indices[i]
+            j = i
+            while j > indptr[r] and indices[j - 1] > v:
+                indices[j] = indices[j - 1]
+                j -= 1
+            indices[j] = v
     return indptr, indices
 
 
@@ -145,7 +154,11 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
     Lb = np.empty((nb, nb, ncomp, ncomp))
     for e in range(nt):
         n = counts[e]
-        Lb[:n, :n] = 0.0
+        for k in range(n):
+            for l in range(n):
+                for cv in range(ncomp):
+                    for cu in range(ncomp):
+                        Lb[k, l, cv, cu] = 0.0
         for q in range(nq):
             for k in range(n):
                 S[k, 0] = V[k, e, q]
@@ -173,7 +186,14 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
             b = indptr[row + 1]
             for k in range(n):
                 col = loc_nodes[k, e]
-                pos = a + np.searchsorted(indices[a:b], col)
+                lo, hi = a, b
+                while lo < hi:  # binary search of the column in the row
+                    mid = (lo + hi) // 2
+                    if indices[mid] < col:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                pos = lo
                 for cv in range(ncomp):
                     for cu in range(ncomp):
                         out[pos, cv, cu] += Lb[k, l, cv, cu]

@@ -83,7 +83,7 @@ def condense_nodal(A, b, basis, D, x=None):
     T = basis.nodal_matrix().tocsr()
     TD = T[D]
     TDD = TD[:, D].tocsc()
-    TDF = TD[:, F].tocsc()
+    TDF = TD[:, F].tocsr()
     try:
         lu = splu(TDD) if len(D) else None
     except RuntimeError as err:
@@ -91,7 +91,7 @@ def condense_nodal(A, b, basis, D, x=None):
                          "DOFs is singular: some prescribed nodal values are not "
                          "independent (support too small at the boundary?).") from err
     g = lu.solve(x[D]) if len(D) else np.zeros(0)
-    cols = np.unique(TDF.indices) if len(D) else np.zeros(0, dtype=np.int64)
+    cols = np.unique(TDF.indices) if len(D) else np.zeros(0, dtype=np.int64)  # CSR: columns
     if len(cols):
         Gc = lu.solve(TDF[:, cols].toarray())
         Gc[np.abs(Gc) < 1e-15 * np.abs(Gc).max(initial=1.0)] = 0.0

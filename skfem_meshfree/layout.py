@@ -18,15 +18,41 @@ import numpy as np
 
 @numba.njit(cache=True)
 def _cell_unions(ptr, nodes, ncells, nq, slot, counts):
-    """Local slot of every entry; ``counts[e]`` = functions of cell e."""
-    buf = np.empty(0, dtype=np.int64)
+    """Local slot of every entry; ``counts[e]`` = functions of cell e.
+
+    Slots number a cell's distinct nodes in ascending order (insertion sort:
+    a cell has a few dozen)."""
+    maxn = 0
+    for e in range(ncells):
+        if ptr[(e + 1) * nq] - ptr[e * nq] > maxn:
+            maxn = ptr[(e + 1) * nq] - ptr[e * nq]
+    u = np.empty(maxn, dtype=np.int64)
     for e in range(ncells):
         a = ptr[e * nq]
         b = ptr[(e + 1) * nq]
-        u = np.unique(nodes[a:b]) if b > a else buf
-        counts[e] = len(u)
+        n = 0
         for p in range(a, b):
-            slot[p] = np.searchsorted(u, nodes[p])
+            v = nodes[p]
+            i = n
+            while i > 0 and u[i - 1] > v:
+                i -= 1
+            if i > 0 and u[i - 1] == v:
+                continue
+            for j in range(n, i, -1):
+                u[j] = u[j - 1]
+            u[i] = v
+            n += 1
+        counts[e] = n
+        for p in range(a, b):
+            lo, hi = 0, n
+            v = nodes[p]
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if u[mid] < v:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            slot[p] = lo
 
 
 @numba.njit(cache=True)
@@ -66,12 +92,14 @@ def merge_by_point(pptr, pnodes, pval, pgrad, fptr, fnodes, fval, fgrad):
         for p in range(pptr[g], pptr[g + 1]):
             nodes[o] = pnodes[p]
             val[o] = pval[p]
-            grad[o] = pgrad[p]
+            for d in range(dim):
+                grad[o, d] = pgrad[p, d]
             o += 1
         for p in range(fptr[g], fptr[g + 1]):
             nodes[o] = fnodes[p]
             val[o] = fval[p]
-            grad[o] = fgrad[p]
+            for d in range(dim):
+                grad[o, d] = fgrad[p, d]
             o += 1
     return ptr, nodes, val, grad
 

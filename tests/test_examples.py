@@ -1,0 +1,41 @@
+"""The examples run and give what they claim."""
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_quickstart(tmp_path):
+    qs = load("quickstart")
+    coupled, fem = qs.main(["--out", str(tmp_path), "--nr", "8", "--nt", "12"])
+    assert (tmp_path / "quickstart.vtu").stat().st_size > 0
+    assert (tmp_path / "quickstart.png").stat().st_size > 0
+    # measured at this size: L2 3.8e-3, energy 3.9e-2, sxx(0, a) 3.03
+    assert coupled["l2_error"] < 5e-3
+    assert coupled["energy_error"] < 5e-2
+    assert abs(coupled["sxx_at_hole"] - 3.0) < 0.1
+    # the coupled model is no worse than Q1 FE on the same mesh
+    assert coupled["energy_error"] <= fem["energy_error"]
+    assert coupled["l2_error"] <= fem["l2_error"]
+
+
+def test_quickstart_exact_solution_is_consistent():
+    """The Kirsch field: traction-free hole, far field sigma_xx = 1."""
+    qs = load("quickstart")
+    t = np.linspace(0, np.pi / 2, 7)
+    x = np.array([np.cos(t), np.sin(t)])
+    sxx, syy, sxy = qs.exact_stress(x)
+    srr = sxx * np.cos(t) ** 2 + syy * np.sin(t) ** 2 + 2 * sxy * np.sin(t) * np.cos(t)
+    assert np.abs(srr).max() < 1e-12
+    assert np.isclose(qs.exact_stress(np.array([[0.0], [1.0]]))[0][0], 3.0)
+    far = qs.exact_stress(np.array([[1e4], [0.0]]))
+    assert np.isclose(far[0][0], 1.0, atol=1e-6)
