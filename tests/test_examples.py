@@ -39,3 +39,13 @@ def test_quickstart_exact_solution_is_consistent():
     assert np.isclose(qs.exact_stress(np.array([[0.0], [1.0]]))[0][0], 3.0)
     far = qs.exact_stress(np.array([[1e4], [0.0]]))
     assert np.isclose(far[0][0], 1.0, atol=1e-6)
+
+
+def test_readme_example_runs():
+    """The README's code block, executed as written."""
+    text = (EXAMPLES.parent / "README.md").read_text()
+    code = text.split("```python\n")[1].split("```")[0]
+    ns = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    assert ns["K"].shape == (441, 441)
+    assert np.isfinite(ns["u"]).all() and ns["u"].max() > 0.05
