@@ -42,7 +42,8 @@ def test_eigenproblem_with_homogeneous_constraints(pure_rk):
     m, mf = pure_rk
     K, M = skfem.asm(laplace, mf), skfem.asm(mass, mf)
     D = m.boundary_nodes()
-    L, X = skfem.solve(*condense_nodal(K, M, mf, D), k=3, sigma=0.0)
+    L, X = skfem.solve(*condense_nodal(K, M, mf, D),
+                       solver=skfem.solver_eigen_scipy_sym(k=3, sigma=0.0))
     assert np.isclose(L[0], 2 * np.pi ** 2, rtol=0.05)
     assert np.abs(mf.nodal_values(X[:, 0])[D]).max() < 1e-12
     with pytest.raises(ValueError, match="homogeneous"):
