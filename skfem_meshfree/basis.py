@@ -21,6 +21,7 @@ from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
 from .integration import integration_points
+from .integration.smoothing import smoothed_gradients
 from .kernels import parse_kernel
 from .layout import cell_layout, component_views, merge_by_point
 from .neighbours import find_neighbours, nodal_spacing
@@ -163,7 +164,6 @@ class MeshfreeBasis(AbstractBasis):
 
         self.tind = (np.arange(mesh.nelements, dtype=np.int64) if elements is None
                      else np.asarray(mesh.normalize_elements(elements), dtype=np.int64))
-        self.nelems = len(self.tind)
         self.particles, self.fe_nodes = classify_nodes(mesh, self.tind, boundary)
         self._is_fe = np.zeros(mesh.nvertices, dtype=bool)
         self._is_fe[self.fe_nodes] = True
@@ -182,11 +182,15 @@ class MeshfreeBasis(AbstractBasis):
         pts = integration_points(self, integration)
         self.X, self.W = pts.X, pts.W
         self.dx = pts.dx
+        self.nelems = self.dx.shape[0]  # cells of the assembly layout
         self._xq = pts.x
         nq = self.dx.shape[1]
-        cells = np.repeat(self.tind, nq)
         ptr, nodes, val, grad = self._evaluate(
-            pts.x.reshape(mesh.dim(), -1).T, cells, pts.local)
+            pts.x.reshape(mesh.dim(), -1).T, pts.cells, pts.local,
+            gradient=pts.smoothing is None)
+        if pts.smoothing is not None:
+            ptr, nodes, val, grad = self._smooth(ptr, nodes, val, pts.smoothing,
+                                                 self.dx.ravel())
         loc_nodes, V, G, counts = cell_layout(ptr, nodes, val, grad, self.nelems, nq)
         self._set_layout(loc_nodes, V, G, counts)
         logger.info("MeshfreeBasis: %d particles, %d FE nodes, %d cells, "
@@ -246,6 +250,15 @@ class MeshfreeBasis(AbstractBasis):
         return merge_by_point(pptr, self.particles[pnbr], psi, dpsi, fptr,
                               fnod.astype(np.int64), fphi,
                               np.ascontiguousarray(fdphi))
+
+    def _smooth(self, ptr, nodes, val, sm, vol):
+        """Smoothed gradients (eq. 15) over each point's cell, from the shape
+        functions at the cells' boundary quadrature points."""
+        local = self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0]
+        bptr, bnodes, bval, _ = self._evaluate(sm.xb, sm.cells, local, gradient=False)
+        return smoothed_gradients(ptr, nodes, val, bptr, bnodes, bval, sm.ptr,
+                                  sm.idx, np.ascontiguousarray(sm.nw), vol,
+                                  self.mesh.nvertices)
 
     def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad):
         g = bad[0]
@@ -377,7 +390,7 @@ class MeshfreeBasis(AbstractBasis):
             from scipy.spatial import cKDTree
             c = self.mesh.p[:, self.mesh.t[:, self.tind]].mean(axis=1)
             self._centroid_tree = cKDTree(c.T)
-        k = min(12, self.nelems)
+        k = min(12, len(self.tind))
         _, cand = self._centroid_tree.query(x.T, k=k)
         cand = self.tind[np.asarray(cand).reshape(npts, k)]
         cells, local, margin = self._best_cell(x, cand)

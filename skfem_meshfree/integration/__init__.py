@@ -5,15 +5,43 @@ zone, their weights and their local coordinates in the background element.
 
 - ``"gauss"``: the background element's Gauss rule (:mod:`.gauss`).  RK
   functions fail the linear patch test with it: it is the baseline.
-- ``"scni"`` and ``"lbi"`` (stabilized conforming nodal integration and the
-  modified local boundary integration of the paper) are planned; asking for
-  them raises ``NotImplementedError``.
+- ``"lbi"``: the modified local boundary integration (:mod:`.lbi`): one
+  smoothing cell per point of the element's low-order Gauss rule.
+- ``"scni"``: stabilized conforming nodal integration (:mod:`.scni`): one
+  point per node, its median-dual cell.
+
+Smoothed schemes also return :class:`Smoothing`: the boundary quadrature of
+every cell (:mod:`.smoothing`), from which the basis computes smoothed
+gradients (eq. 15).
 """
 from dataclasses import dataclass
 
 import numpy as np
 
 SCHEMES = ("gauss", "scni", "lbi")
+
+
+@dataclass
+class Smoothing:
+    """Boundary quadrature of the smoothing cell of every integration point.
+
+    Attributes
+    ----------
+    xb : ndarray, (nb, dim)
+        Boundary quadrature points (each shared face's points once).
+    cells : ndarray, (nb,)
+        A zone element containing each of them.
+    ptr, idx : ndarray
+        Entries of point g: ``idx[ptr[g]:ptr[g+1]]`` index ``xb``.
+    nw : ndarray, (nentries, dim)
+        Outward normal times weight of each entry.
+    """
+
+    xb: np.ndarray
+    cells: np.ndarray
+    ptr: np.ndarray
+    idx: np.ndarray
+    nw: np.ndarray
 
 
 @dataclass
@@ -29,7 +57,11 @@ class IntegrationPoints:
     dx : ndarray, (ncells, nq)
         Weights times Jacobians: the measure of each point.
     local : ndarray, (dim, ncells * nq)
-        Local coordinates of each point in its cell, cell by cell.
+        Local coordinates of each point in its background element.
+    cells : ndarray, (ncells * nq,)
+        The zone element containing each point (where it is evaluated).
+    smoothing : Smoothing or None
+        Boundary quadrature for smoothed gradients (None: point gradients).
     """
 
     X: np.ndarray
@@ -37,6 +69,8 @@ class IntegrationPoints:
     x: np.ndarray
     dx: np.ndarray
     local: np.ndarray
+    cells: np.ndarray
+    smoothing: Smoothing | None = None
 
 
 def integration_points(basis, scheme):
@@ -45,8 +79,12 @@ def integration_points(basis, scheme):
         from .gauss import gauss_points
         return gauss_points(basis)
     if scheme in ("scni", "lbi"):
-        raise NotImplementedError(
-            f"integration={scheme!r} is not implemented yet; use "
-            "integration='gauss' (the background element's Gauss rule, set its "
-            "order with intorder).")
+        if basis.intorder is not None:
+            raise ValueError(f"intorder applies to integration='gauss' only; "
+                             f"integration={scheme!r} has a fixed rule.")
+        if scheme == "lbi":
+            from .lbi import lbi_points
+            return lbi_points(basis)
+        from .scni import scni_points
+        return scni_points(basis)
     raise ValueError(f"integration={scheme!r}; use one of {SCHEMES}.")

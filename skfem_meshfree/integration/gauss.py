@@ -17,4 +17,5 @@ def gauss_points(basis):
     dx = np.abs(basis.mapping.detDF(X, tind=tind)) * W[None, :]
     local = np.broadcast_to(X[:, None, :], (X.shape[0], len(tind), X.shape[1]))
     return IntegrationPoints(X=X, W=W, x=np.asarray(x), dx=dx,
-                             local=local.reshape(X.shape[0], -1))
+                             local=local.reshape(X.shape[0], -1),
+                             cells=np.repeat(tind, X.shape[1]))

@@ -1,0 +1,64 @@
+"""The modified local boundary integration (LBI), METHOD.md section 2.
+
+Each background element is cut through its centre into sub-cells, one per
+point of its low-order Gauss rule (line 2, triangle 3, quadrilateral 4,
+hexahedron 8 points; :mod:`.smoothing`).  An integration point's value is the
+shape function at that Gauss point, its weight the sub-cell's measure and its
+gradient the smoothed gradient over the sub-cell's boundary (2 Gauss points
+per segment, 2 x 2 per face).  The points coincide with a Q1 FE zone's Gauss
+points, so stresses and internal variables live on the same points on both
+sides of an interface.
+"""
+import numpy as np
+from skfem.quadrature import get_quadrature
+
+from . import IntegrationPoints, Smoothing
+from .smoothing import zone_pieces
+
+
+def _low_order_rule(mesh):
+    """Line 2, triangle 3, quadrilateral 2 x 2, hexahedron 2 x 2 x 2 points."""
+    from skfem.refdom import RefHex, RefLine, RefQuad, RefTri
+    order = {RefLine: 3, RefTri: 2, RefQuad: 3, RefHex: 3}[mesh.refdom]
+    return get_quadrature(mesh.refdom, order)
+
+
+def cell_entries(pieces, piece_of_point):
+    """Boundary entries of the smoothing cells ``piece_of_point`` (one piece each)."""
+    nf = pieces.face_ptr[1] - pieces.face_ptr[0]
+    nqb = pieces.xb.shape[1]
+    f = pieces.face_id.reshape(-1, nf)[piece_of_point]  # (npts, nf)
+    s = pieces.face_sign.reshape(-1, nf)[piece_of_point]
+    idx = (f[:, :, None] * nqb + np.arange(nqb)[None, None, :]).reshape(len(f), -1)
+    nw = (s[:, :, None, None] * pieces.nw[f]).reshape(len(f), nf * nqb, -1)
+    ptr = np.arange(len(f) + 1) * nf * nqb
+    return ptr, idx.ravel(), nw.reshape(-1, nw.shape[-1])
+
+
+def boundary_points(pieces):
+    nqb = pieces.xb.shape[1]
+    return (pieces.xb.reshape(-1, pieces.xb.shape[-1]), np.repeat(pieces.owner, nqb))
+
+
+def lbi_points(basis):
+    """Integration points of ``integration="lbi"``."""
+    mesh, tind = basis.mesh, basis.tind
+    P = zone_pieces(mesh, tind)
+    X, W = _low_order_rule(mesh)
+    ref = mesh.init_refdom().p  # (dim, nv) reference vertices
+    nv = ref.shape[1]
+    # the piece of each Gauss point: its nearest reference vertex
+    k_of_q = np.argmin(((X[:, :, None] - ref[:, None, :]) ** 2).sum(axis=0), axis=1)
+    if len(set(k_of_q.tolist())) != X.shape[1] or X.shape[1] != nv:
+        raise RuntimeError("LBI: the low-order Gauss rule does not put one point in "
+                           "each vertex sub-cell.")
+    ne = len(tind)
+    piece = (np.arange(ne)[:, None] * nv + k_of_q[None, :]).ravel()
+    x = basis.mapping.F(X, tind=tind)
+    dx = P.vol[piece].reshape(ne, X.shape[1])
+    xb, cb = boundary_points(P)
+    ptr, idx, nw = cell_entries(P, piece)
+    local = np.broadcast_to(X[:, None, :], (X.shape[0], ne, X.shape[1])).reshape(X.shape[0], -1)
+    return IntegrationPoints(X=X, W=W, x=np.asarray(x), dx=dx, local=local,
+                             cells=np.repeat(tind, X.shape[1]),
+                             smoothing=Smoothing(xb, cb, ptr, idx, nw))

@@ -1,0 +1,49 @@
+"""Stabilized conforming nodal integration (SCNI), METHOD.md section 2.
+
+One integration point per node of the zone, at the node; its cell is the
+node's median-dual cell built from the background mesh (1D: half-way points;
+2D: the polygon through the element centroids and edge midpoints around the
+node, closed by the node itself on the boundary), restricted to the zone.  No
+Voronoi clipping is needed.  Gradients are smoothed over the cell's boundary;
+faces between two pieces of the same cell cancel and are dropped.
+
+Known weaknesses, which the tests show rather than hide: spurious low-energy
+modes with small supports or n = 2; at interface nodes shared with FE the
+nodal cell holds only the meshfree side.
+"""
+import numpy as np
+
+from . import IntegrationPoints, Smoothing
+from .lbi import boundary_points
+from .smoothing import zone_pieces
+
+
+def scni_points(basis):
+    """Integration points of ``integration="scni"`` (one per zone node)."""
+    mesh, tind = basis.mesh, basis.tind
+    if mesh.dim() == 3:
+        raise NotImplementedError("integration='scni' is implemented in 1D and 2D; "
+                                  "use 'lbi' on hexahedra (or 'gauss').")
+    P = zone_pieces(mesh, tind)
+    nodes, cell_of_piece = np.unique(P.node, return_inverse=True)
+    nn = len(nodes)
+    nf = P.face_ptr[1] - P.face_ptr[0]
+    nsub, nqb, dim = P.nw.shape
+    # net sign of every face in every nodal cell (shared inner faces cancel)
+    key = np.repeat(cell_of_piece, nf) * nsub + P.face_id
+    uk, inv = np.unique(key, return_inverse=True)
+    net = np.bincount(inv.ravel(), weights=P.face_sign, minlength=len(uk))
+    keep = net != 0
+    uk, net = uk[keep], net[keep]
+    cell, face = np.divmod(uk, nsub)
+    counts = np.bincount(cell, minlength=nn) * nqb
+    ptr = np.concatenate(([0], np.cumsum(counts)))
+    idx = (face[:, None] * nqb + np.arange(nqb)[None, :]).ravel()
+    nw = (net[:, None, None] * P.nw[face]).reshape(-1, dim)
+    vol = np.bincount(cell_of_piece.ravel(), weights=P.vol, minlength=nn)
+    xb, cb = boundary_points(P)
+    cells, local = basis._node_cells(nodes)
+    x = mesh.p[:, nodes][:, :, None]  # (dim, nn, 1)
+    return IntegrationPoints(X=np.zeros((dim, 1)), W=np.ones(1), x=x,
+                             dx=vol[:, None], local=local, cells=cells,
+                             smoothing=Smoothing(xb, cb, ptr, idx, nw))

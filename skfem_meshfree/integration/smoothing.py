@@ -1,0 +1,335 @@
+r"""Smoothing cells and their boundary quadrature (the strain smoothing of SCNI/LBI).
+
+The smoothed gradient of a shape function over a cell C is
+
+.. math::
+
+    \tilde b_I(C) = \frac{1}{|C|} \oint_{\partial C} \Psi_I \mathbf{n} \, d\Gamma ,
+
+and with conforming cells whose shared faces use the *same* quadrature points
+(with opposite normals) the sum over cells telescopes, so the first
+integration constraint (eq. 15), :math:`\sum_C \tilde b_I(C) |C| = 0` for a
+function that vanishes on the zone boundary, holds to round-off whatever the
+quadrature order.
+
+Every zone element is cut into *pieces*, one per vertex: the part of the
+element nearer that vertex, bounded by the element's edges (faces) and the
+lines (planes) through its centre and its edge midpoints (face centres):
+
+- 1D: the two halves of a segment;
+- triangles and quadrilaterals: four-sided polygons (vertex, edge midpoint,
+  centre, edge midpoint) with straight sides;
+- hexahedra: eight sub-hexahedra with bilinear faces (the images of the
+  reference cube's octants under the trilinear map).
+
+Each piece holds exactly one point of the element's low-order Gauss rule
+(the LBI sub-cell of METHOD.md), and the pieces around a node form its
+median-dual cell (the SCNI cell).  Shared sub-faces are built once, from
+canonical corner coordinates, and referenced by each side with a sign, so
+telescoping is exact.  Segments get 2 Gauss points, bilinear faces 2 x 2;
+a piece's measure is computed from the same boundary quadrature,
+:math:`|C| = \frac{1}{d}\oint \mathbf{x}\cdot\mathbf{n}`, which is exact for
+these shapes, so linear fields have exact smoothed gradients.
+"""
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+G2 = np.array([0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0)])
+
+
+@dataclass
+class Pieces:
+    """Sub-cells of the zone elements, one per (element, local vertex).
+
+    Attributes
+    ----------
+    elem, local, node : ndarray, (npieces,)
+        Element, local vertex index and global node of each piece; piece
+        ``e_index * nv + k`` is vertex ``k`` of the ``e_index``-th zone element.
+    face_ptr, face_id, face_sign : ndarray
+        Sub-faces of piece ``i``: ``face_id[face_ptr[i]:face_ptr[i+1]]`` with the
+        sign that makes their stored normal outward.
+    xb : ndarray, (nsub, nqb, dim)
+        Quadrature points of each sub-face.
+    nw : ndarray, (nsub, nqb, dim)
+        Normal times weight (canonical orientation) at those points.
+    owner : ndarray, (nsub,)
+        A zone element containing each sub-face (where its points are evaluated).
+    vol : ndarray, (npieces,)
+        Measure of each piece.
+    """
+
+    elem: np.ndarray
+    local: np.ndarray
+    node: np.ndarray
+    face_ptr: np.ndarray
+    face_id: np.ndarray
+    face_sign: np.ndarray
+    xb: np.ndarray
+    nw: np.ndarray
+    owner: np.ndarray
+    vol: np.ndarray
+
+
+def _midpoint(p, a, b):
+    """Edge midpoint from the canonical (sorted) node order."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    return 0.5 * (p[:, lo] + p[:, hi])
+
+
+def _unique_rows(keys):
+    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return first, inv.ravel()
+
+
+def _finish(elem, local, node, fid, fsign, xb_all, nw_all, owner_all, first, nfaces_per):
+    """Keep the first occurrence of every sub-face; volumes from the boundary."""
+    xb = xb_all[first]
+    nw = nw_all[first]
+    owner = owner_all[first]
+    npieces = len(elem)
+    face_ptr = np.arange(npieces + 1) * nfaces_per
+    dim = xb.shape[-1]
+    # |C| = (1/d) sum_faces sign * sum_q x . nw
+    flux = np.einsum("sqd,sqd->s", xb, nw)
+    vol = (fsign * flux[fid]).reshape(npieces, nfaces_per).sum(axis=1) / dim
+    return Pieces(elem, local, node, face_ptr, fid, fsign, xb, nw, owner, vol)
+
+
+def _segment(A, B):
+    """2-point Gauss on segments A->B (dim=2): points and rot(B - A) w."""
+    d = B - A  # (2, n)
+    x = A[None] + G2[:, None, None] * d[None]  # (2q, 2, n)
+    n = np.array([d[1], -d[0]])  # outward for a counter-clockwise boundary
+    nw = np.broadcast_to(0.5 * n[None], x.shape)
+    return np.transpose(x, (2, 0, 1)), np.transpose(nw, (2, 0, 1)).copy()
+
+
+def pieces_1d(mesh, tind):
+    p = mesh.p
+    t = mesh.t[:, tind]
+    ne = len(tind)
+    elem = np.repeat(tind, 2)
+    local = np.tile([0, 1], ne)
+    node = t.T.ravel()
+    # piece k of element e spans [vertex k, midpoint]; "faces" are points
+    # keys: vertex points [0, node], midpoints [1, e]
+    keys, xs, sgn, own = [], [], [], []
+    for k in (0, 1):
+        v = t[k]
+        other = t[1 - k]
+        mid = _midpoint(p, v, other)[0]
+        right_is_v = p[0, v] > p[0, other]
+        # vertex end: outward normal +1 if the vertex is the right end
+        keys.append(np.c_[np.zeros(ne, int), v])
+        xs.append(p[0, v])
+        sgn.append(np.where(right_is_v, 1.0, -1.0))
+        own.append(tind)
+        keys.append(np.c_[np.ones(ne, int), tind])
+        xs.append(mid)
+        sgn.append(np.where(right_is_v, -1.0, 1.0))
+        own.append(tind)
+    # order faces piece by piece: piece (e, k) has faces 2k, 2k+1 of each list
+    K = np.stack(keys).reshape(2, 2, ne, 2).transpose(2, 0, 1, 3).reshape(-1, 2)
+    X = np.stack(xs).reshape(2, 2, ne).transpose(2, 0, 1).ravel()
+    S = np.stack(sgn).reshape(2, 2, ne).transpose(2, 0, 1).ravel()
+    O = np.stack(own).reshape(2, 2, ne).transpose(2, 0, 1).ravel()
+    first, inv = _unique_rows(K)
+    xb_all = X[:, None, None]
+    nw_all = np.ones_like(xb_all)
+    return _finish(elem, local, node, inv, S, xb_all, nw_all, O, first, 2)
+
+
+def pieces_2d(mesh, tind):
+    p = mesh.p
+    t = mesh.t[:, tind]
+    nv, ne = t.shape
+    center = p[:, t].mean(axis=1)  # (2, ne): centroid; bilinear centre for quads
+    keys, xbs, nws, signs, owners = [], [], [], [], []
+    for k in range(nv):
+        v, vn, vp = t[k], t[(k + 1) % nv], t[(k - 1) % nv]
+        mn, mp = _midpoint(p, v, vn), _midpoint(p, v, vp)
+        pc = (p[:, v] + mn + center + mp) / 4  # inside the piece
+        segs = [
+            (np.c_[np.zeros(ne, int), v, vn], p[:, v], mn),
+            (np.c_[np.zeros(ne, int), v, vp], p[:, v], mp),
+            (np.c_[np.ones(ne, int), tind, np.full(ne, k)], mn, center),
+            (np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)], mp, center),
+        ]
+        for key, A, B in segs:
+            x, nw = _segment(A, B)
+            mid = 0.5 * (A + B)
+            out = np.einsum("dn,dn->n", mid - pc, np.array([B[1] - A[1], A[0] - B[0]]))
+            keys.append(key)
+            xbs.append(x)
+            nws.append(nw)
+            signs.append(np.where(out > 0, 1.0, -1.0))
+            owners.append(tind)
+    nf = 4
+    # arrange piece by piece: piece index e * nv + k, faces in order
+    K = np.stack(keys).reshape(nv, nf, ne, 3).transpose(2, 0, 1, 3).reshape(-1, 3)
+    X = np.stack(xbs).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
+    N = np.stack(nws).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
+    S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
+    O = np.stack(owners).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
+    first, inv = _unique_rows(K)
+    elem = np.repeat(tind, nv)
+    local = np.tile(np.arange(nv), ne)
+    node = t.T.ravel()
+    return _finish(elem, local, node, inv, S, X, N, O, first, nf)
+
+
+def _bilinear_face(C):
+    """2 x 2 Gauss on bilinear patches with corners C (4, 3, n) in cycle order."""
+    pts, nws = [], []
+    for a in G2:
+        for b in G2:
+            x = ((1 - a) * (1 - b) * C[0] + a * (1 - b) * C[1] + a * b * C[2]
+                 + (1 - a) * b * C[3])
+            xa = (1 - b) * (C[1] - C[0]) + b * (C[2] - C[3])
+            xb = (1 - a) * (C[3] - C[0]) + a * (C[2] - C[1])
+            pts.append(x)
+            nws.append(0.25 * np.cross(xa, xb, axis=0))
+    return np.transpose(np.array(pts), (2, 0, 1)), np.transpose(np.array(nws), (2, 0, 1))
+
+
+def pieces_hex(mesh, tind):
+    from skfem import MeshHex1
+    r = MeshHex1.init_refdom().p.T.round().astype(int)  # (8, 3) reference vertices
+    p = mesh.p
+    t = mesh.t[:, tind]
+    ne = len(tind)
+    center = p[:, t].mean(axis=1)
+
+    def flip(k, d):
+        q = r[k].copy()
+        q[d] = 1 - q[d]
+        return int(np.nonzero((r == q).all(axis=1))[0][0])
+
+    def face_nodes(k, d):
+        return [j for j in range(8) if r[j, d] == r[k, d]]
+
+    def face_center(k, d):
+        fn = np.sort(t[face_nodes(k, d)], axis=0)  # canonical order
+        return p[:, fn].sum(axis=1) / 4.0
+
+    keys, xbs, nws, signs = [], [], [], []
+    for k in range(8):
+        v = t[k]
+        rc = r[k] * 1.0
+        # a point inside the piece: its reference octant centre, mapped trilinearly
+        w8 = np.prod(1 - np.abs((rc + 0.5) / 2 - r), axis=1)  # (8,) weights
+        pc = np.einsum("j,djn->dn", w8, p[:, t])
+        faces = []
+        for d in range(3):
+            d1, d2 = [x for x in range(3) if x != d]
+            # element-boundary quarter face in plane s_d = r_k[d]
+            fnodes = np.sort(t[face_nodes(k, d)], axis=0)
+            C = np.array([p[:, v], _midpoint(p, v, t[flip(k, d1)]), face_center(k, d),
+                          _midpoint(p, v, t[flip(k, d2)])])
+            faces.append((np.c_[np.zeros(ne, int), fnodes.T, v], C))
+            # internal quarter face in plane s_d = 1/2, shared with flip(k, d)
+            kk = flip(k, d)
+            C2 = np.array([_midpoint(p, v, t[kk]), face_center(k, d2), center,
+                           face_center(k, d1)])
+            faces.append((np.c_[np.ones(ne, int), tind, np.full(ne, min(k, kk)),
+                                np.full(ne, max(k, kk)), np.zeros((ne, 2), int)], C2))
+        for key, C in faces:
+            x, nw = _bilinear_face(C)
+            n0 = nw.sum(axis=1).T  # (3, n)
+            out = np.einsum("dn,dn->n", C.mean(axis=0) - pc, n0)
+            keys.append(key)
+            xbs.append(x)
+            nws.append(nw)
+            signs.append(np.where(out > 0, 1.0, -1.0))
+    nf = 6
+    K = np.stack(keys).reshape(8, nf, ne, 6).transpose(2, 0, 1, 3).reshape(-1, 6)
+    X = np.stack(xbs).reshape(8, nf, ne, 4, 3).transpose(2, 0, 1, 3, 4).reshape(-1, 4, 3)
+    N = np.stack(nws).reshape(8, nf, ne, 4, 3).transpose(2, 0, 1, 3, 4).reshape(-1, 4, 3)
+    S = np.stack(signs).reshape(8, nf, ne).transpose(2, 0, 1).ravel()
+    O = np.repeat(tind, 8 * nf)
+    first, inv = _unique_rows(K)
+    return _finish(np.repeat(tind, 8), np.tile(np.arange(8), ne), t.T.ravel(), inv, S,
+                   X, N, O, first, nf)
+
+
+def zone_pieces(mesh, tind):
+    """The pieces of the zone elements ``tind`` (1D, triangles, quads, hexes)."""
+    from skfem import MeshHex1, MeshLine1, MeshQuad1, MeshTri1
+    if isinstance(mesh, MeshLine1):
+        return pieces_1d(mesh, tind)
+    if isinstance(mesh, (MeshTri1, MeshQuad1)):
+        return pieces_2d(mesh, tind)
+    if isinstance(mesh, MeshHex1):
+        return pieces_hex(mesh, tind)
+    raise NotImplementedError(
+        f"Smoothed integration is implemented on MeshLine1, MeshTri1, MeshQuad1 and "
+        f"MeshHex1, not {type(mesh).__name__}; use integration='gauss' there.")
+
+
+@numba.njit(cache=True)
+def smoothed_gradients(vptr, vnodes, vval, bptr, bnodes, bval, sptr, sidx, snw, vol,
+                       nnodes):
+    """Values at the points and gradients smoothed over their cells.
+
+    ``v*``: functions at the value points (CSR by point); ``b*``: functions at
+    the boundary points; ``s*``: boundary entries of each point's cell.  The
+    gradient of node J at point g is ``sum_e Psi_J(xb_e) nw_e / vol_g``.
+    Returns the merged CSR table ``(ptr, nodes, val, grad)``.
+    """
+    npts = len(vptr) - 1
+    dim = snw.shape[1]
+    slot = np.full(nnodes, -1, dtype=np.int64)
+    buf = np.empty(nnodes, dtype=np.int64)
+    ptr = np.zeros(npts + 1, dtype=np.int64)
+    for g in range(npts):
+        c = 0
+        for p in range(vptr[g], vptr[g + 1]):
+            n = vnodes[p]
+            if slot[n] < 0:
+                slot[n] = c
+                buf[c] = n
+                c += 1
+        for e in range(sptr[g], sptr[g + 1]):
+            b = sidx[e]
+            for p in range(bptr[b], bptr[b + 1]):
+                n = bnodes[p]
+                if slot[n] < 0:
+                    slot[n] = c
+                    buf[c] = n
+                    c += 1
+        for i in range(c):
+            slot[buf[i]] = -1
+        ptr[g + 1] = ptr[g] + c
+    nodes = np.empty(ptr[npts], dtype=np.int64)
+    val = np.zeros(ptr[npts])
+    grad = np.zeros((ptr[npts], dim))
+    for g in range(npts):
+        c = 0
+        base = ptr[g]
+        for p in range(vptr[g], vptr[g + 1]):
+            n = vnodes[p]
+            if slot[n] < 0:
+                slot[n] = c
+                buf[c] = n
+                nodes[base + c] = n
+                c += 1
+            val[base + slot[n]] += vval[p]
+        inv = 1.0 / vol[g]
+        for e in range(sptr[g], sptr[g + 1]):
+            b = sidx[e]
+            for p in range(bptr[b], bptr[b + 1]):
+                n = bnodes[p]
+                if slot[n] < 0:
+                    slot[n] = c
+                    buf[c] = n
+                    nodes[base + c] = n
+                    c += 1
+                k = base + slot[n]
+                for d in range(dim):
+                    grad[k, d] += bval[p] * snw[e, d] * inv
+        for i in range(c):
+            slot[buf[i]] = -1
+    return ptr, nodes, val, grad
