@@ -31,13 +31,13 @@ def exact(p):
     return np.array([ux, uy])
 
 
-def patch_error(boundary, kind="quad", jitter=0.0, intorder=None, support=2.0):
+def patch_error(boundary, kind="quad", jitter=0.0, intorder=2, support=2.0):
     """Max nodal error / max|u| of the coupled linear patch (all-Dirichlet)."""
     m = with_zones(make_mesh(kind, 10, jitter, 11))
     e = skfem.ElementVector(skfem.ElementQuad1() if kind == "quad" else skfem.ElementTriP1())
     fe = skfem.Basis(m, e, elements="fe")
     mf = MeshfreeBasis(m, e, elements="mf", order=1, support=support, boundary=boundary,
-                       intorder=intorder)
+                       intorder=intorder, integration="gauss")
     K = skfem.asm(linear_elasticity(LAM, MU), [fe, mf])
     u = np.zeros(fe.N)
     u[fe.nodal_dofs[0]], u[fe.nodal_dofs[1]] = exact(m.p)
