@@ -9,7 +9,7 @@ compare the ratios, which come from the same process.
    alone (neighbour lists prepared), after JIT warm-up: point-neighbour pairs
    per second on one core, n = 1 (c = 2) and n = 2 (c = 3).
 2. Pure meshfree on n x n quads, ``ElementVector(ElementQuad1())``, linear
-   elasticity: basis construction and ``asm`` time, stored nonzeros, time per
+   elasticity, Gauss integration with the FE basis' points (3 x 3): basis construction and ``asm`` time, stored nonzeros, time per
    nonzero, and the same for ``skfem.Basis`` on the same mesh; peak memory of
    each phase (tracemalloc, numpy allocations included).
 3. Import plus first JIT compile in a fresh process with an empty numba cache,
@@ -81,10 +81,11 @@ def assembly(n):
     form = linear_elasticity(*lame_parameters(1.0, 0.3))
     # warm-up (JIT, scikit-fem caches) on a small mesh
     ms = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 1, 5))
-    skfem.asm(form, MeshfreeBasis(ms, e, order=1, support=2.0))
+    skfem.asm(form, MeshfreeBasis(ms, e, order=1, support=2.0, integration="gauss"))
     out = {}
     makers = [("fe", lambda: skfem.Basis(m, e)),
-              ("meshfree", lambda: MeshfreeBasis(m, e, order=1, support=2.0))]
+              ("meshfree", lambda: MeshfreeBasis(m, e, order=1, support=2.0,
+                                                integration="gauss"))]
     for name, make in makers:  # timing pass, no tracing
         t = time.perf_counter()
         basis = make()

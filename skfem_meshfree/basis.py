@@ -24,7 +24,7 @@ from .integration import integration_points
 from .integration.smoothing import smoothed_gradients
 from .kernels import parse_kernel
 from .layout import cell_layout, component_views, merge_by_point
-from .neighbours import find_neighbours, nodal_spacing
+from .neighbours import find_neighbours, find_neighbours_in_cells, nodal_spacing
 from .rk import coupled_shape_functions, monomial_exponents
 from .zones import classify_nodes, interface_nodes
 
@@ -104,12 +104,18 @@ class MeshfreeBasis(AbstractBasis):
     kernel : str
         ``"cubic"`` (box-support cubic B-spline, default), ``"quadratic"``,
         ``"cubic-sphere"``, ``"quadratic-sphere"``.
-    integration : str
-        ``"gauss"``: the background element's Gauss rule.  (``"scni"`` and
-        ``"lbi"`` are planned and raise ``NotImplementedError``.)
+    integration : str, optional
+        ``"lbi"``: the modified local boundary integration (one smoothing
+        sub-cell per point of the element's low-order Gauss rule; linearly
+        exact and stable); ``"scni"``: stabilized conforming nodal integration
+        (one point per node; 1D and 2D); ``"gauss"``: the background element's
+        Gauss rule (not linearly exact, the baseline).  Default: ``"lbi"``,
+        or ``"gauss"`` if ``intorder`` is given or on tetrahedra (where LBI
+        is not implemented).
     intorder : int, optional
-        Gauss integration order; default ``2 * elem.maxdeg`` like
-        ``CellBasis``, so that the points coincide with an FE zone's.
+        Gauss integration order (``integration="gauss"`` only); default
+        ``2 * elem.maxdeg`` like ``CellBasis``, so that the points coincide
+        with an FE zone's.
     boundary : {"fe", "interface"}
         Which zone nodes keep FE functions, see above.  ``"fe"`` makes every
         particle function vanish on the zone boundary (n = 1), so essential
@@ -141,7 +147,7 @@ class MeshfreeBasis(AbstractBasis):
     """
 
     def __init__(self, mesh, elem, elements=None, *, order=1, support=None,
-                 kernel="cubic", integration="gauss", intorder=None,
+                 kernel="cubic", integration=None, intorder=None,
                  boundary="fe"):
         scalar = _check_mesh_element(mesh, elem)
         if order not in (0, 1, 2):
@@ -152,6 +158,9 @@ class MeshfreeBasis(AbstractBasis):
             raise ValueError(f"support={support!r} must be a positive number "
                              f"(typical: 1.5-2.5 for order 1, 2.5-3.5 for order 2).")
         self.kind, self.spherical = parse_kernel(kernel)
+        if integration is None:  # LBI where it exists, unless a Gauss order is asked for
+            integration = ("gauss" if intorder is not None or type(mesh) is MeshTet1
+                           else "lbi")
         super().__init__(mesh, elem, None, intorder, None, mesh.refdom)
         self.scalar_elem = scalar
         self.ncomp = elem.dim if isinstance(elem, ElementVector) else 1
@@ -185,11 +194,11 @@ class MeshfreeBasis(AbstractBasis):
         self.nelems = self.dx.shape[0]  # cells of the assembly layout
         self._xq = pts.x
         nq = self.dx.shape[1]
-        ptr, nodes, val, grad = self._evaluate(
-            pts.x.reshape(mesh.dim(), -1).T, pts.cells, pts.local,
-            gradient=pts.smoothing is None)
-        if pts.smoothing is not None:
-            ptr, nodes, val, grad = self._smooth(ptr, nodes, val, pts.smoothing,
+        xg = pts.x.reshape(mesh.dim(), -1).T
+        if pts.smoothing is None:
+            ptr, nodes, val, grad = self._evaluate(xg, pts.cells, pts.local)
+        else:
+            ptr, nodes, val, grad = self._smooth(xg, pts.cells, pts.local, pts.smoothing,
                                                  self.dx.ravel())
         loc_nodes, V, G, counts = cell_layout(ptr, nodes, val, grad, self.nelems, nq)
         self._set_layout(loc_nodes, V, G, counts)
@@ -230,11 +239,17 @@ class MeshfreeBasis(AbstractBasis):
         ``(nentries, dim)``; particles first, then the FE nodes of the cell.
         """
         npts, dim = x.shape
-        pptr, pnbr = find_neighbours(x, self._xp, self.a, self.spherical)
-        # FE nodes of the containing element, eq. (1)
-        phi, dphi = self._fe_functions(cells, local)
+        pptr, pnbr = find_neighbours_in_cells(x, cells, self.mesh, self._xp, self.a,
+                                              self.spherical)
+        # FE nodes of the containing element, eq. (1); the FE functions are
+        # evaluated only at points whose element has FE nodes
         tn = self.mesh.t[:, cells]  # (nloc, npts)
         mask = self._is_fe[tn].T  # (npts, nloc)
+        phi = np.zeros(tn.shape)
+        dphi = np.zeros((tn.shape[0], dim, npts))
+        some = np.nonzero(mask.any(axis=1))[0]
+        if len(some):
+            phi[:, some], dphi[:, :, some] = self._fe_functions(cells[some], local[:, some])
         fcount = mask.sum(axis=1)
         fptr = np.concatenate(([0], np.cumsum(fcount)))
         fnod = tn.T[mask]
@@ -251,14 +266,20 @@ class MeshfreeBasis(AbstractBasis):
                               fnod.astype(np.int64), fphi,
                               np.ascontiguousarray(fdphi))
 
-    def _smooth(self, ptr, nodes, val, sm, vol):
-        """Smoothed gradients (eq. 15) over each point's cell, from the shape
-        functions at the cells' boundary quadrature points."""
-        local = self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0]
-        bptr, bnodes, bval, _ = self._evaluate(sm.xb, sm.cells, local, gradient=False)
-        return smoothed_gradients(ptr, nodes, val, bptr, bnodes, bval, sm.ptr,
-                                  sm.idx, np.ascontiguousarray(sm.nw), vol,
-                                  self.mesh.nvertices)
+    def _smooth(self, x, cells, local, sm, vol):
+        """Values at the points and gradients smoothed over their cells (eq. 15),
+        from the shape functions at the cells' boundary quadrature points; all
+        points are evaluated in one pass, values only."""
+        lb = self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0]
+        npts = len(x)
+        ptr, nodes, val, _ = self._evaluate(
+            np.vstack([x, sm.xb]), np.concatenate([cells, sm.cells]),
+            np.hstack([local, lb]), gradient=False)
+        vptr, bptr = ptr[:npts + 1], ptr[npts:] - ptr[npts]
+        b0 = ptr[npts]
+        return smoothed_gradients(vptr, nodes[:b0], val[:b0], bptr, nodes[b0:],
+                                  val[b0:], sm.ptr, sm.idx, np.ascontiguousarray(sm.nw),
+                                  vol, self.mesh.nvertices)
 
     def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad):
         g = bad[0]

@@ -122,6 +122,21 @@ def window_and_gradient(dx, a, kind, spherical, grad):
     return w
 
 
+@numba.njit(cache=True, fastmath=FASTMATH)
+def window_value(dx, a, kind, spherical):
+    """Window value only (no gradient), as :func:`window_and_gradient`."""
+    dim = dx.shape[0]
+    if spherical:
+        r = 0.0
+        for k in range(dim):
+            r += dx[k] * dx[k]
+        return spline(np.sqrt(r) / a, kind)[0]
+    w = 1.0
+    for k in range(dim):
+        w *= spline(abs(dx[k]) / a, kind)[0]
+    return w
+
+
 @numba.njit(cache=True)
 def _window_many(dx, a, kind, spherical, w, dw):
     g = np.empty(dx.shape[1])

@@ -3,6 +3,7 @@
 Kernels are Lagrangian: supports and neighbour lists are built once, in the
 reference configuration, with :class:`scipy.spatial.cKDTree`.
 """
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -97,3 +98,80 @@ def find_neighbours(x, xp, ap, spherical=False):
     ptr = np.zeros(npts + 1, dtype=np.int64)
     np.cumsum(np.bincount(pts, minlength=npts), out=ptr[1:])
     return ptr, part
+
+
+@numba.njit(cache=True)
+def _filter_candidates(x, cell_slot, cptr, cand, xp, ap, spherical):
+    """Per point, the candidates of its cell that truly see it (CSR by point)."""
+    npts, dim = x.shape
+    ptr = np.zeros(npts + 1, dtype=np.int64)
+    for g in range(npts):
+        c = cell_slot[g]
+        n = 0
+        for p in range(cptr[c], cptr[c + 1]):
+            I = cand[p]
+            if _inside(x[g], xp[I], ap[I], spherical):
+                n += 1
+        ptr[g + 1] = ptr[g] + n
+    out = np.empty(ptr[npts], dtype=np.int64)
+    for g in range(npts):
+        c = cell_slot[g]
+        o = ptr[g]
+        for p in range(cptr[c], cptr[c + 1]):
+            I = cand[p]
+            if _inside(x[g], xp[I], ap[I], spherical):
+                out[o] = I
+                o += 1
+    return ptr, out
+
+
+@numba.njit(cache=True, inline="always")
+def _inside(x, y, a, spherical):
+    if spherical:
+        r = 0.0
+        for d in range(x.shape[0]):
+            r += (x[d] - y[d]) ** 2
+        return r < a * a
+    for d in range(x.shape[0]):
+        if abs(x[d] - y[d]) >= a:
+            return False
+    return True
+
+
+def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
+    """:func:`find_neighbours` for points that lie in known mesh cells.
+
+    Candidates are found once per cell (particles whose support can reach the
+    cell's bounding box, by :meth:`cKDTree.sparse_distance_matrix` between
+    cell centres and particles, in groups of similar support), then filtered
+    point by point in numba: about ten times fewer tree pairs than a search
+    per point.  Same result and ordering as :func:`find_neighbours`.
+    """
+    npts = x.shape[0]
+    npart = len(xp)
+    if npart == 0 or npts == 0:
+        return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    ucells, cell_slot = np.unique(cells, return_inverse=True)
+    pv = mesh.p[:, mesh.t[:, ucells]]  # (dim, nv, nc)
+    lo, hi = pv.min(axis=1), pv.max(axis=1)
+    centre = 0.5 * (lo + hi)
+    half = (0.5 * (hi - lo)).T  # (nc, dim)
+    reach = np.linalg.norm(half, axis=1) if spherical else half.max(axis=1)
+    p = 2 if spherical else np.inf
+    tree = cKDTree(centre.T)
+    keys = []
+    for grp in _support_groups(ap):
+        sub = cKDTree(xp[grp])
+        S = tree.sparse_distance_matrix(sub, float(ap[grp].max() + reach.max()), p=p,
+                                        output_type="ndarray")
+        part = grp[S["j"]]
+        keep = S["v"] < ap[part] + reach[S["i"]]
+        keys.append(S["i"][keep].astype(np.int64) * npart + part[keep])
+    key = np.sort(np.concatenate(keys))
+    c, cand = np.divmod(key, npart)
+    cptr = np.zeros(len(ucells) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(c, minlength=len(ucells)), out=cptr[1:])
+    return _filter_candidates(np.ascontiguousarray(x, dtype=np.float64),
+                              cell_slot.astype(np.int64).ravel(), cptr, cand,
+                              np.ascontiguousarray(xp, dtype=np.float64),
+                              np.ascontiguousarray(ap, dtype=np.float64), bool(spherical))

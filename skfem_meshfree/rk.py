@@ -37,7 +37,7 @@ with the same factorization.
 import numba
 import numpy as np
 
-from .kernels import FASTMATH, window_and_gradient
+from .kernels import FASTMATH, window_and_gradient, window_value
 
 #: Pivots below ``PIVOT_TOL * max(diag M)`` are treated as zero.
 PIVOT_TOL = 1e-12
@@ -73,6 +73,16 @@ def _ipow(v, e):
     for _ in range(e):
         out *= v
     return out
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _monomial_values(s, exps, H):
+    m, dim = exps.shape
+    for k in range(m):
+        v = 1.0
+        for d in range(dim):
+            v *= _ipow(s[d], exps[k, d])
+        H[k] = v
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
@@ -236,15 +246,20 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
             for d in range(dim):
                 dxv[d] = x[g, d] - xp[I, d]
                 s[d] = dxv[d] * inv
-            w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
-            _monomials(s, exps, inv, H, dH)
+            if need_grad:
+                w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
+                _monomials(s, exps, inv, H, dH)
+                for d in range(dim):
+                    GW[q, d] = gw[d]
+                for i in range(m):
+                    for d in range(dim):
+                        DH[q, d, i] = dH[d, i]
+            else:
+                w = window_value(dxv, ap[I], kind, spherical)
+                _monomial_values(s, exps, H)
             Wv[q] = w
-            for d in range(dim):
-                GW[q, d] = gw[d]
             for i in range(m):
                 HH[q, i] = H[i]
-                for d in range(dim):
-                    DH[q, d, i] = dH[d, i]
             for i in range(m):
                 hw = H[i] * w
                 for j in range(i, m):

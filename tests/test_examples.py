@@ -49,3 +49,13 @@ def test_readme_example_runs():
     exec(compile(code, "README.md", "exec"), ns)
     assert ns["K"].shape == (441, 441)
     assert np.isfinite(ns["u"]).all() and ns["u"].max() > 0.05
+
+
+def test_patch_test_example(tmp_path):
+    pt = load("patch_test")
+    rows = pt.main(["--out", str(tmp_path)])
+    err = {(r["scheme"], r["boundary"]): r["max_error"] for r in rows}
+    assert err["lbi", "fe"] < 1e-9 and err["scni", "fe"] < 1e-9
+    assert 1e-7 < err["gauss", "fe"] < 1e-3
+    assert all(err[s, "interface"] > 1e-5 for s in ("gauss", "scni", "lbi"))
+    assert (tmp_path / "patch_test.png").stat().st_size > 0

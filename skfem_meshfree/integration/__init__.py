@@ -82,6 +82,12 @@ def integration_points(basis, scheme):
         if basis.intorder is not None:
             raise ValueError(f"intorder applies to integration='gauss' only; "
                              f"integration={scheme!r} has a fixed rule.")
+        if len(basis.tind) == 0:  # an empty zone: no points at all
+            dim = basis.mesh.dim()
+            return IntegrationPoints(X=np.zeros((dim, 1)), W=np.ones(1),
+                                     x=np.zeros((dim, 0, 1)), dx=np.zeros((0, 1)),
+                                     local=np.zeros((dim, 0)),
+                                     cells=np.zeros(0, dtype=np.int64))
         if scheme == "lbi":
             from .lbi import lbi_points
             return lbi_points(basis)
