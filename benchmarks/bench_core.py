@@ -9,9 +9,10 @@ compare the ratios, which come from the same process.
    alone (neighbour lists prepared), after JIT warm-up: point-neighbour pairs
    per second on one core, n = 1 (c = 2) and n = 2 (c = 3).
 2. Pure meshfree on n x n quads, ``ElementVector(ElementQuad1())``, linear
-   elasticity, Gauss integration with the FE basis' points (3 x 3): basis construction and ``asm`` time, stored nonzeros, time per
-   nonzero, and the same for ``skfem.Basis`` on the same mesh; peak memory of
-   each phase (tracemalloc, numpy allocations included).
+   elasticity, Gauss integration on the FE basis' points (3 x 3): basis
+   construction and ``asm`` time, stored nonzeros, time per nonzero, and the
+   same for ``skfem.Basis`` on the same mesh; peak memory of each phase
+   (tracemalloc, numpy allocations included).
 3. Import plus first JIT compile in a fresh process with an empty numba cache,
    and a second process that reuses the cache.
 """

@@ -46,6 +46,8 @@ ORDERS = ((1, 1.5), (2, 2.5))
 SCHEMES = {
     "gauss-8": {"integration": "gauss", "intorder": 15},
     "gauss-2": {"integration": "gauss", "intorder": 3},
+    "lbi": {"integration": "lbi"},
+    "scni": {"integration": "scni"},
 }
 FIGURE_SCHEME = "gauss-8"
 
