@@ -89,11 +89,8 @@ def _monomial_values(s, exps, H):
 def _monomials(s, exps, inv_scale, H, dH):
     """H_k(s) = prod_d s_d^e_kd and dH_k/dx_d = (dH_k/ds_d) / scale."""
     m, dim = exps.shape
+    _monomial_values(s, exps, H)
     for k in range(m):
-        v = 1.0
-        for d in range(dim):
-            v *= _ipow(s[d], exps[k, d])
-        H[k] = v
         for d in range(dim):
             e = exps[k, d]
             if e == 0:
