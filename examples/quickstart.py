@@ -258,6 +258,8 @@ def main(argv=None):
         print(f"{name:<22}{r['l2_error']:>10.2e}{r['energy_error']:>12.2e}"
               f"{r['sxx_at_hole']:>10.3f}{r['time_basis']:>9.3f}"
               f"{r['time_assembly']:>8.3f}{r['time_solve']:>9.3f}")
+    print("(times include numba's one-off compilation on a first run; later runs "
+          "load it from the cache)")
     write_outputs(mesh, coupled, args.out)
     print(f"wrote {Path(args.out) / 'quickstart.vtu'} and quickstart.png")
     return coupled, fem

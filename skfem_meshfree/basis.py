@@ -24,7 +24,7 @@ from .integration import integration_points
 from .integration.smoothing import smoothed_gradients
 from .kernels import parse_kernel
 from .layout import cell_layout, component_views, merge_by_point
-from .neighbours import find_neighbours, find_neighbours_in_cells, nodal_spacing
+from .neighbours import find_neighbours_in_cells, nodal_spacing
 from .rk import coupled_shape_functions, monomial_exponents
 from .zones import classify_nodes, interface_nodes
 
@@ -231,15 +231,14 @@ class MeshfreeBasis(AbstractBasis):
             dphi[k] = f.grad[:, :, 0]
         return phi, dphi
 
-    def _evaluate(self, x, cells, local, gradient=True):
-        """All nonzero shape functions at points ``x`` (npts, dim) lying in
-        ``cells`` at local coordinates ``local`` (dim, npts).
-
-        Returns CSR by point: ``ptr``, global ``nodes``, values and gradients
-        ``(nentries, dim)``; particles first, then the FE nodes of the cell.
-        """
+    def _moment_solution(self, x, cells, local, support, gradient):
+        """Eq. (1)-(4) at points ``x`` (npts, dim) in ``cells`` (local coordinates
+        ``local``, (dim, npts)) for a normalized ``support``: the particles and
+        FE nodes seen (CSR by point), their function values and gradients, and
+        the residual of the reproducing conditions at each point."""
         npts, dim = x.shape
-        pptr, pnbr = find_neighbours_in_cells(x, cells, self.mesh, self._xp, self.a,
+        a = support * self.h
+        pptr, pnbr = find_neighbours_in_cells(x, cells, self.mesh, self._xp, a,
                                               self.spherical)
         # FE nodes of the containing element, eq. (1); the FE functions are
         # evaluated only at points whose element has FE nodes
@@ -250,21 +249,31 @@ class MeshfreeBasis(AbstractBasis):
         some = np.nonzero(mask.any(axis=1))[0]
         if len(some):
             phi[:, some], dphi[:, :, some] = self._fe_functions(cells[some], local[:, some])
-        fcount = mask.sum(axis=1)
-        fptr = np.concatenate(([0], np.cumsum(fcount)))
-        fnod = tn.T[mask]
+        fptr = np.concatenate(([0], np.cumsum(mask.sum(axis=1))))
+        fnod = tn.T[mask].astype(np.int64)
         fphi = phi.T[mask]
-        fdphi = np.moveaxis(dphi, 2, 0)[mask]  # (n, dim)
-        scale = self.support * self._cell_diameter(cells)
-        psi, dpsi, rank, resid = coupled_shape_functions(
-            x, scale, pptr, pnbr, self._xp, self.a, fptr, fnod, self._xf,
+        fdphi = np.ascontiguousarray(np.moveaxis(dphi, 2, 0)[mask])  # (n, dim)
+        scale = support * self._cell_diameter(cells)
+        psi, dpsi, _, resid = coupled_shape_functions(
+            x, scale, pptr, pnbr, self._xp, a, fptr, fnod, self._xf,
             fphi, fdphi, self.order, self.kind, self.spherical, gradient)
+        return pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid
+
+    def _evaluate(self, x, cells, local, gradient=True):
+        """All nonzero shape functions at points ``x`` (npts, dim) lying in
+        ``cells`` at local coordinates ``local`` (dim, npts).
+
+        Returns CSR by point: ``ptr``, global ``nodes``, values and gradients
+        ``(nentries, dim)``; particles first, then the FE nodes of the cell.
+        Raises :class:`InconsistentMomentError` where eq. (2) cannot be met.
+        """
+        pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid = self._moment_solution(
+            x, cells, local, self.support, gradient)
         bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
         if len(bad):
             self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
-        return merge_by_point(pptr, self.particles[pnbr], psi, dpsi, fptr,
-                              fnod.astype(np.int64), fphi,
-                              np.ascontiguousarray(fdphi))
+        return merge_by_point(pptr, self.particles[pnbr], psi, dpsi, fptr, fnod, fphi,
+                              fdphi)
 
     def _smooth(self, x, cells, local, sm, vol):
         """Values at the points and gradients smoothed over their cells (eq. 15),
@@ -307,19 +316,9 @@ class MeshfreeBasis(AbstractBasis):
         return None
 
     def _consistent_with_support(self, x, cell, c):
-        a = c * self.h
-        xx = x[None, :]
-        pptr, pnbr = find_neighbours(xx, self._xp, a, self.spherical)
-        local = self.mapping.invF(xx.T[:, :, None], tind=np.array([cell]))[:, :, 0]
-        phi, dphi = self._fe_functions(np.array([cell]), local)
-        tn = self.mesh.t[:, cell]
-        mask = self._is_fe[tn]
-        fnod = tn[mask]
-        fptr = np.array([0, len(fnod)])
-        *_, resid = coupled_shape_functions(
-            xx, np.array([c * self._cell_diameter(np.array([cell]))[0]]), pptr,
-            pnbr, self._xp, a, fptr, fnod, self._xf, phi[mask, 0],
-            dphi[mask, :, 0], self.order, self.kind, self.spherical, False)
+        cells = np.array([cell])
+        local = self.mapping.invF(x[:, None, None], tind=cells)[:, :, 0]
+        resid = self._moment_solution(x[None, :], cells, local, c, False)[-1]
         return resid[0] <= CONSISTENCY_TOL
 
     def _set_layout(self, loc_nodes, V, G, counts):

@@ -21,7 +21,10 @@ nodes include the essential boundary).  The particle functions (eq. 4) are
     \mathbf{b} = \mathbf{H}(\mathbf{0})
                - \sum_J \Phi_J(\mathbf{x}) \mathbf{H}\big((\mathbf{x}-\mathbf{x}_J)/a\big),
 
-which is the reproducing condition eq. (2) written as a moment system.  The
+which is the reproducing condition eq. (2) written as a moment system.  Where
+the FE functions alone reproduce degree n (on an edge or face whose nodes are
+all FE nodes, n = m = 1), b = 0 and every particle function vanishes: the
+interface constraint, eq. (5), holds by construction.  The
 monomials :math:`\mathbf{H}` of total degree :math:`\le n` are shifted to the
 particle and scaled by *one* length :math:`a` per evaluation point (METHOD.md
 section 1), so that the reproducing conditions hold with varying supports.
