@@ -279,7 +279,8 @@ class MeshfreeBasis(AbstractBasis):
         """Values at the points and gradients smoothed over their cells (eq. 15),
         from the shape functions at the cells' boundary quadrature points; all
         points are evaluated in one pass, values only."""
-        lb = self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0]
+        lb = (sm.local if sm.local is not None
+              else self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0])
         npts = len(x)
         ptr, nodes, val, _ = self._evaluate(
             np.vstack([x, sm.xb]), np.concatenate([cells, sm.cells]),

@@ -35,6 +35,8 @@ class Smoothing:
         Entries of point g: ``idx[ptr[g]:ptr[g+1]]`` index ``xb``.
     nw : ndarray, (nentries, dim)
         Outward normal times weight of each entry.
+    local : ndarray or None, (dim, nb)
+        Reference coordinates of ``xb`` in ``cells`` when known (else None).
     """
 
     xb: np.ndarray
@@ -42,6 +44,7 @@ class Smoothing:
     ptr: np.ndarray
     idx: np.ndarray
     nw: np.ndarray
+    local: np.ndarray | None = None
 
 
 @dataclass

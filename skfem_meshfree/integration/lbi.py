@@ -36,8 +36,10 @@ def cell_entries(pieces, piece_of_point):
 
 
 def boundary_points(pieces):
-    nqb = pieces.xb.shape[1]
-    return (pieces.xb.reshape(-1, pieces.xb.shape[-1]), np.repeat(pieces.owner, nqb))
+    """Boundary points (nb, dim), their elements and reference coordinates."""
+    nqb, dim = pieces.xb.shape[1:]
+    lb = None if pieces.lb is None else pieces.lb.reshape(-1, dim).T
+    return pieces.xb.reshape(-1, dim), np.repeat(pieces.owner, nqb), lb
 
 
 def lbi_points(basis):
@@ -56,9 +58,9 @@ def lbi_points(basis):
     piece = (np.arange(ne)[:, None] * nv + k_of_q[None, :]).ravel()
     x = basis.mapping.F(X, tind=tind)
     dx = P.vol[piece].reshape(ne, X.shape[1])
-    xb, cb = boundary_points(P)
+    xb, cb, lb = boundary_points(P)
     ptr, idx, nw = cell_entries(P, piece)
     local = np.broadcast_to(X[:, None, :], (X.shape[0], ne, X.shape[1])).reshape(X.shape[0], -1)
     return IntegrationPoints(X=X, W=W, x=np.asarray(x), dx=dx, local=local,
                              cells=np.repeat(tind, X.shape[1]),
-                             smoothing=Smoothing(xb, cb, ptr, idx, nw))
+                             smoothing=Smoothing(xb, cb, ptr, idx, nw, lb))

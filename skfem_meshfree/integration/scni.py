@@ -41,9 +41,9 @@ def scni_points(basis):
     idx = (face[:, None] * nqb + np.arange(nqb)[None, :]).ravel()
     nw = (net[:, None, None] * P.nw[face]).reshape(-1, dim)
     vol = np.bincount(cell_of_piece.ravel(), weights=P.vol, minlength=nn)
-    xb, cb = boundary_points(P)
+    xb, cb, lb = boundary_points(P)
     cells, local = basis._node_cells(nodes)
     x = mesh.p[:, nodes][:, :, None]  # (dim, nn, 1)
     return IntegrationPoints(X=np.zeros((dim, 1)), W=np.ones(1), x=x,
                              dx=vol[:, None], local=local, cells=cells,
-                             smoothing=Smoothing(xb, cb, ptr, idx, nw))
+                             smoothing=Smoothing(xb, cb, ptr, idx, nw, lb))

@@ -59,6 +59,9 @@ class Pieces:
         A zone element containing each sub-face (where its points are evaluated).
     vol : ndarray, (npieces,)
         Measure of each piece.
+    lb : ndarray or None, (nsub, nqb, dim)
+        Reference coordinates of the quadrature points in the owner element
+        (known from the construction in 1D and 2D; None: map them back).
     """
 
     elem: np.ndarray
@@ -71,6 +74,7 @@ class Pieces:
     nw: np.ndarray
     owner: np.ndarray
     vol: np.ndarray
+    lb: np.ndarray | None = None
 
 
 def _midpoint(p, a, b):
@@ -80,12 +84,17 @@ def _midpoint(p, a, b):
 
 
 def _unique_rows(keys):
-    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    """First occurrence and inverse of the distinct rows (one void key a row)."""
+    k = np.ascontiguousarray(keys, dtype=np.int64)
+    v = k.view(np.dtype((np.void, k.dtype.itemsize * k.shape[1]))).ravel()
+    _, first, inv = np.unique(v, return_index=True, return_inverse=True)
     return first, inv.ravel()
 
 
-def _finish(elem, local, node, fid, fsign, xb_all, nw_all, owner_all, first, nfaces_per):
+def _finish(elem, local, node, fid, fsign, xb_all, nw_all, owner_all, first, nfaces_per,
+            lb_all=None):
     """Keep the first occurrence of every sub-face; volumes from the boundary."""
+    lb = None if lb_all is None else lb_all[first]
     xb = xb_all[first]
     nw = nw_all[first]
     owner = owner_all[first]
@@ -95,7 +104,7 @@ def _finish(elem, local, node, fid, fsign, xb_all, nw_all, owner_all, first, nfa
     # |C| = (1/d) sum_faces sign * sum_q x . nw
     flux = np.einsum("sqd,sqd->s", xb, nw)
     vol = (fsign * flux[fid]).reshape(npieces, nfaces_per).sum(axis=1) / dim
-    return Pieces(elem, local, node, face_ptr, fid, fsign, xb, nw, owner, vol)
+    return Pieces(elem, local, node, face_ptr, fid, fsign, xb, nw, owner, vol, lb)
 
 
 def _segment(A, B):
@@ -139,7 +148,11 @@ def pieces_1d(mesh, tind):
     first, inv = _unique_rows(K)
     xb_all = X[:, None, None]
     nw_all = np.ones_like(xb_all)
-    return _finish(elem, local, node, inv, S, xb_all, nw_all, O, first, 2)
+    ref = mesh.init_refdom().p[0]  # reference coordinates of the two vertices
+    L = np.stack([np.full(ne, ref[0]), np.full(ne, 0.5), np.full(ne, ref[1]),
+                  np.full(ne, 0.5)]).reshape(2, 2, ne).transpose(2, 0, 1).ravel()
+    return _finish(elem, local, node, inv, S, xb_all, nw_all, O, first, 2,
+                   L[:, None, None])
 
 
 def pieces_2d(mesh, tind):
@@ -147,18 +160,26 @@ def pieces_2d(mesh, tind):
     t = mesh.t[:, tind]
     nv, ne = t.shape
     center = p[:, t].mean(axis=1)  # (2, ne): centroid; bilinear centre for quads
-    keys, xbs, nws, signs, owners = [], [], [], [], []
+    ref = mesh.init_refdom().p  # (2, nv): reference vertices
+    rc = ref.mean(axis=1)
+    keys, xbs, nws, signs, owners, refs = [], [], [], [], [], []
     for k in range(nv):
         v, vn, vp = t[k], t[(k + 1) % nv], t[(k - 1) % nv]
         mn, mp = _midpoint(p, v, vn), _midpoint(p, v, vp)
         pc = (p[:, v] + mn + center + mp) / 4  # inside the piece
+        rk, rn, rp = ref[:, k], 0.5 * (ref[:, k] + ref[:, (k + 1) % nv]), \
+            0.5 * (ref[:, k] + ref[:, (k - 1) % nv])
         segs = [
-            (np.c_[np.zeros(ne, int), v, vn], p[:, v], mn),
-            (np.c_[np.zeros(ne, int), v, vp], p[:, v], mp),
-            (np.c_[np.ones(ne, int), tind, np.full(ne, k)], mn, center),
-            (np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)], mp, center),
+            (np.c_[np.zeros(ne, int), v, vn], p[:, v], mn, rk, rn),
+            (np.c_[np.zeros(ne, int), v, vp], p[:, v], mp, rk, rp),
+            (np.c_[np.ones(ne, int), tind, np.full(ne, k)], mn, center, rn, rc),
+            (np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)], mp, center, rp, rc),
         ]
-        for key, A, B in segs:
+        # (straight lines of the reference element map to the physical
+        # segments linearly in the parameter, for triangles and bilinear quads)
+        for key, A, B, RA, RB in segs:
+            refs.append(np.broadcast_to(RA[None, None] + G2[None, :, None]
+                                        * (RB - RA)[None, None], (ne, 2, 2)))
             x, nw = _segment(A, B)
             mid = 0.5 * (A + B)
             out = np.einsum("dn,dn->n", mid - pc, np.array([B[1] - A[1], A[0] - B[0]]))
@@ -174,11 +195,12 @@ def pieces_2d(mesh, tind):
     N = np.stack(nws).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
     S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
     O = np.stack(owners).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
+    R = np.stack(refs).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
     first, inv = _unique_rows(K)
     elem = np.repeat(tind, nv)
     local = np.tile(np.arange(nv), ne)
     node = t.T.ravel()
-    return _finish(elem, local, node, inv, S, X, N, O, first, nf)
+    return _finish(elem, local, node, inv, S, X, N, O, first, nf, R)
 
 
 def _bilinear_face(C):
