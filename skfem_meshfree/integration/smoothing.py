@@ -112,7 +112,7 @@ def _segment(A, B):
     d = B - A  # (2, n)
     x = A[None] + G2[:, None, None] * d[None]  # (2q, 2, n)
     n = np.array([d[1], -d[0]])  # outward for a counter-clockwise boundary
-    nw = np.broadcast_to(0.5 * n[None], x.shape)
+    nw = np.broadcast_to(n[None] / len(G2), x.shape)
     return np.transpose(x, (2, 0, 1)), np.transpose(nw, (2, 0, 1)).copy()
 
 
@@ -179,7 +179,7 @@ def pieces_2d(mesh, tind):
         # segments linearly in the parameter, for triangles and bilinear quads)
         for key, A, B, RA, RB in segs:
             refs.append(np.broadcast_to(RA[None, None] + G2[None, :, None]
-                                        * (RB - RA)[None, None], (ne, 2, 2)))
+                                        * (RB - RA)[None, None], (ne, len(G2), 2)))
             x, nw = _segment(A, B)
             mid = 0.5 * (A + B)
             out = np.einsum("dn,dn->n", mid - pc, np.array([B[1] - A[1], A[0] - B[0]]))
@@ -191,11 +191,12 @@ def pieces_2d(mesh, tind):
     nf = 4
     # arrange piece by piece: piece index e * nv + k, faces in order
     K = np.stack(keys).reshape(nv, nf, ne, 3).transpose(2, 0, 1, 3).reshape(-1, 3)
-    X = np.stack(xbs).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
-    N = np.stack(nws).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
+    nqb = len(G2)
+    X = np.stack(xbs).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
+    N = np.stack(nws).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
     S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
     O = np.stack(owners).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
-    R = np.stack(refs).reshape(nv, nf, ne, 2, 2).transpose(2, 0, 1, 3, 4).reshape(-1, 2, 2)
+    R = np.stack(refs).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
     first, inv = _unique_rows(K)
     elem = np.repeat(tind, nv)
     local = np.tile(np.arange(nv), ne)
