@@ -108,10 +108,9 @@ class MeshfreeBasis(AbstractBasis):
         ``"lbi"``: the modified local boundary integration (one smoothing
         sub-cell per point of the element's low-order Gauss rule; linearly
         exact and stable); ``"scni"``: stabilized conforming nodal integration
-        (one point per node; 1D and 2D); ``"gauss"``: the background element's
-        Gauss rule (not linearly exact, the baseline).  Default: ``"lbi"``,
-        or ``"gauss"`` if ``intorder`` is given or on tetrahedra (where LBI
-        is not implemented).
+        (one point per node); ``"gauss"``: the background element's Gauss
+        rule (not linearly exact, the baseline).  Default: ``"lbi"``, or
+        ``"gauss"`` if ``intorder`` is given.
     intorder : int, optional
         Gauss integration order (``integration="gauss"`` only); default
         ``2 * elem.maxdeg`` like ``CellBasis``, so that the points coincide
@@ -158,9 +157,8 @@ class MeshfreeBasis(AbstractBasis):
             raise ValueError(f"support={support!r} must be a positive number "
                              f"(typical: 1.5-2.5 for order 1, 2.5-3.5 for order 2).")
         self.kind, self.spherical = parse_kernel(kernel)
-        if integration is None:  # LBI where it exists, unless a Gauss order is asked for
-            integration = ("gauss" if intorder is not None or type(mesh) is MeshTet1
-                           else "lbi")
+        if integration is None:  # LBI, unless a Gauss order is asked for
+            integration = "gauss" if intorder is not None else "lbi"
         super().__init__(mesh, elem, None, intorder, None, mesh.refdom)
         self.scalar_elem = scalar
         self.ncomp = elem.dim if isinstance(elem, ElementVector) else 1

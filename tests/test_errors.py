@@ -36,17 +36,6 @@ def test_bad_parameters(kw, match):
 
 
 @pytest.mark.parametrize("scheme", ["scni", "lbi"])
-def test_smoothed_schemes_where_not_implemented(scheme):
-    with pytest.raises(NotImplementedError, match="gauss"):
-        MeshfreeBasis(make_mesh("tet", 4), skfem.ElementTetP1(), integration=scheme)
-
-
-def test_scni_on_hexahedra_points_to_lbi():
-    with pytest.raises(NotImplementedError, match="lbi"):
-        MeshfreeBasis(make_mesh("hex", 4), skfem.ElementHex1(), integration="scni")
-
-
-@pytest.mark.parametrize("scheme", ["scni", "lbi"])
 def test_intorder_only_for_gauss(scheme):
     with pytest.raises(ValueError, match="gauss"):
         MeshfreeBasis(make_mesh("quad", 4), skfem.ElementQuad1(), integration=scheme,

@@ -61,23 +61,26 @@ def interior_particles(mf):
     return np.array(keep, dtype=int)
 
 
-@pytest.mark.parametrize("kind, scheme", [  # SCNI is 1D/2D (see test_errors)
-    ("line", "lbi"), ("tri", "lbi"), ("quad", "lbi"), ("hex", "lbi"),
-    ("line", "scni"), ("tri", "scni"), ("quad", "scni")])
+@pytest.mark.parametrize("kind", ["line", "tri", "quad", "tet", "hex"])
+@pytest.mark.parametrize("scheme", ["lbi", "scni"])
 @pytest.mark.parametrize("boundary", ["fe", "interface"])
 def test_first_integration_constraint(kind, scheme, boundary):
-    n = {"line": 24, "tri": 14, "quad": 14, "hex": 8}[kind]
+    n = {"line": 24, "tri": 14, "quad": 14, "tet": 10, "hex": 8}[kind]
+    # h_I is the longest edge: the cube diagonal on these tetrahedra, so
+    # c = 1.2 there is about the c = 2 of the other meshes
+    c = 1.2 if kind == "tet" else 2.0
     m = make_mesh(kind, n, 0.2, 5)
     e = {"line": skfem.ElementLineP1(), "tri": skfem.ElementTriP1(),
-         "quad": skfem.ElementQuad1(), "hex": skfem.ElementHex1()}[kind]
-    mf = MeshfreeBasis(m, e, order=1, support=2.0, integration=scheme, boundary=boundary)
+         "quad": skfem.ElementQuad1(), "tet": skfem.ElementTetP1(),
+         "hex": skfem.ElementHex1()}[kind]
+    mf = MeshfreeBasis(m, e, order=1, support=c, integration=scheme, boundary=boundary)
     tot, big = first_constraint(mf)
     # boundary="fe": every particle function vanishes on the zone boundary (n = 1)
     nodes = mf.particles if boundary == "fe" else interior_particles(mf)
     assert len(nodes) > 5
     rel = np.abs(tot[:, nodes]).max(axis=0) / big[nodes]
     assert rel.max() < 1e-12
-    g = MeshfreeBasis(m, e, order=1, support=2.0, integration="gauss", boundary=boundary)
+    g = MeshfreeBasis(m, e, order=1, support=c, integration="gauss", boundary=boundary)
     tg, bg = first_constraint(g)
     assert (np.abs(tg[:, nodes]).max(axis=0) / bg[nodes]).max() > 1e-6  # Gauss violates
 
@@ -154,12 +157,15 @@ def test_linear_patch_interface_nodal_data_is_not_exact(scheme, support):
     assert 1e-4 < err < 5e-2
 
 
-def test_linear_patch_hexahedra_lbi():
-    m = make_mesh("hex", 6, 0.2, 3).with_subdomains(
+@pytest.mark.parametrize("kind", ["hex", "tet"])
+@pytest.mark.parametrize("scheme", ["lbi", "scni"])
+def test_linear_patch_3d(kind, scheme):
+    m = make_mesh(kind, 6 if kind == "hex" else 4, 0.2, 3).with_subdomains(
         {"fe": lambda x: x[0] < 0.34, "mf": lambda x: x[0] >= 0.34})
-    e = skfem.ElementVector(skfem.ElementHex1())
+    e = skfem.ElementVector(skfem.ElementHex1() if kind == "hex" else skfem.ElementTetP1())
     fe = skfem.Basis(m, e, elements="fe")
-    mf = MeshfreeBasis(m, e, elements="mf", order=1, support=2.0, integration="lbi")
+    mf = MeshfreeBasis(m, e, elements="mf", order=1, support=2.0 if kind == "hex" else 1.2,
+                       integration=scheme)
     K = skfem.asm(linear_elasticity(LAM, MU), [fe, mf])
     Bm = np.array([[0.02, -0.01, 0.005], [0.015, 0.03, -0.02], [0.0, 0.01, -0.01]])
     ue = 0.1 + Bm @ m.p

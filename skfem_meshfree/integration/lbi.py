@@ -2,7 +2,7 @@
 
 Each background element is cut through its centre into sub-cells, one per
 point of its low-order Gauss rule (line 2, triangle 3, quadrilateral 4,
-hexahedron 8 points; :mod:`.smoothing`).  An integration point's value is the
+tetrahedron 4, hexahedron 8 points; :mod:`.smoothing`).  An integration point's value is the
 shape function at that Gauss point, its weight the sub-cell's measure and its
 gradient the smoothed gradient over the sub-cell's boundary (2 Gauss points
 per segment, 2 x 2 per face).  The points coincide with a Q1 FE zone's Gauss
@@ -17,9 +17,10 @@ from .smoothing import zone_pieces
 
 
 def _low_order_rule(mesh):
-    """Line 2, triangle 3, quadrilateral 2 x 2, hexahedron 2 x 2 x 2 points."""
-    from skfem.refdom import RefHex, RefLine, RefQuad, RefTri
-    order = {RefLine: 3, RefTri: 2, RefQuad: 3, RefHex: 3}[mesh.refdom]
+    """Line 2, triangle 3, quadrilateral 2 x 2, tetrahedron 4, hexahedron 2 x 2 x 2
+    points."""
+    from skfem.refdom import RefHex, RefLine, RefQuad, RefTet, RefTri
+    order = {RefLine: 3, RefTri: 2, RefQuad: 3, RefTet: 2, RefHex: 3}[mesh.refdom]
     return get_quadrature(mesh.refdom, order)
 
 

@@ -3,7 +3,8 @@
 One integration point per node of the zone, at the node; its cell is the
 node's median-dual cell built from the background mesh (1D: half-way points;
 2D: the polygon through the element centroids and edge midpoints around the
-node, closed by the node itself on the boundary), restricted to the zone.  No
+node, closed by the node itself on the boundary; 3D: the sub-hexahedra of :mod:`.smoothing`
+around the node), restricted to the zone.  No
 Voronoi clipping is needed.  Gradients are smoothed over the cell's boundary;
 faces between two pieces of the same cell cancel and are dropped.
 
@@ -21,9 +22,6 @@ from .smoothing import zone_pieces
 def scni_points(basis):
     """Integration points of ``integration="scni"`` (one per zone node)."""
     mesh, tind = basis.mesh, basis.tind
-    if mesh.dim() == 3:
-        raise NotImplementedError("integration='scni' is implemented in 1D and 2D; "
-                                  "use 'lbi' on hexahedra (or 'gauss').")
     P = zone_pieces(mesh, tind)
     nodes, cell_of_piece = np.unique(P.node, return_inverse=True)
     nn = len(nodes)

@@ -20,7 +20,9 @@ lines (planes) through its centre and its edge midpoints (face centres):
 - triangles and quadrilaterals: four-sided polygons (vertex, edge midpoint,
   centre, edge midpoint) with straight sides;
 - hexahedra: eight sub-hexahedra with bilinear faces (the images of the
-  reference cube's octants under the trilinear map).
+  reference cube's octants under the trilinear map);
+- tetrahedra: four hexahedra through the centroid, the face centroids and
+  the edge midpoints (faces bilinear patches on those corners).
 
 Each piece holds exactly one point of the element's low-order Gauss rule
 (the LBI sub-cell of METHOD.md), and the pieces around a node form its
@@ -218,13 +220,80 @@ def _bilinear_face(C):
     return np.transpose(np.array(pts), (2, 0, 1)), np.transpose(np.array(nws), (2, 0, 1))
 
 
-def pieces_hex(mesh, tind):
-    from skfem import MeshHex1
-    r = MeshHex1.init_refdom().p.T.round().astype(int)  # (8, 3) reference vertices
+def _subhex_pieces(mesh, tind, faces_of_vertex):
+    """Pieces whose faces are bilinear quadrilaterals (hexahedra and tetrahedra).
+
+    ``faces_of_vertex(k)`` lists, for local vertex k, its 6 faces as
+    ``(kind, data, corners)``: kind 0 a part of an element face (data: the
+    local vertices of that face), kind 1 an internal face shared with the piece
+    of local vertex ``data``; ``corners`` are 4 callables giving a corner from
+    (physical coordinates ``P``, node array ``t``) so that the same formula
+    serves reference coordinates.
+    """
     p = mesh.p
     t = mesh.t[:, tind]
     ne = len(tind)
-    center = p[:, t].mean(axis=1)
+    ref = mesh.init_refdom().p  # (3, nv)
+    nv = t.shape[0]
+    keys, xbs, nws, signs, refs = [], [], [], [], []
+    for k in range(nv):
+        v = t[k]
+        pc = 0.5 * (p[:, v] + p[:, t].mean(axis=1))  # inside the piece
+        for kind, data, corners in faces_of_vertex(k):
+            C = np.array([c(p, t) for c in corners])  # (4, 3, ne)
+            Cr = np.array([c(ref, np.arange(nv)[:, None]) for c in corners])[:, :, 0]
+            if kind == 0:
+                fnodes = np.sort(t[list(data)], axis=0)
+                pad = np.zeros((4 - len(data), ne), int)
+                key = np.c_[np.zeros(ne, int), fnodes.T, pad.T, v]
+            else:
+                key = np.c_[np.ones(ne, int), tind, np.full(ne, min(k, data)),
+                            np.full(ne, max(k, data)), np.zeros((ne, 2), int)]
+            x, nw = _bilinear_face(C)
+            xr, _ = _bilinear_face(np.broadcast_to(Cr[:, :, None], (4, 3, 1)))
+            n0 = nw.sum(axis=1).T
+            out = np.einsum("dn,dn->n", C.mean(axis=0) - pc, n0)
+            keys.append(key)
+            xbs.append(x)
+            nws.append(nw)
+            refs.append(np.broadcast_to(xr, (ne,) + xr.shape[1:]))
+            signs.append(np.where(out > 0, 1.0, -1.0))
+    nf = 6
+    nqb = xbs[0].shape[1]
+    K = np.stack(keys).reshape(nv, nf, ne, 6).transpose(2, 0, 1, 3).reshape(-1, 6)
+
+    def arrange(a):
+        return np.stack(a).reshape(nv, nf, ne, nqb, 3).transpose(2, 0, 1, 3, 4).reshape(
+            -1, nqb, 3)
+
+    S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
+    O = np.repeat(tind, nv * nf)
+    first, inv = _unique_rows(K)
+    return _finish(np.repeat(tind, nv), np.tile(np.arange(nv), ne), t.T.ravel(), inv, S,
+                   arrange(xbs), arrange(nws), O, first, nf, arrange(refs))
+
+
+def _mid(a, b):
+    """Corner: midpoint of the edge between local vertices a and b."""
+    return lambda P, t: _midpoint(P, t[a], t[b])
+
+
+def _centroid(verts):
+    """Corner: centroid of local vertices (canonical: sorted global nodes)."""
+    def corner(P, t):
+        nodes = np.sort(t[list(verts)], axis=0)
+        return P[:, nodes].sum(axis=1) / len(verts)
+    return corner
+
+
+def _vertex(a):
+    return lambda P, t: P[:, t[a]]
+
+
+def pieces_hex(mesh, tind):
+    """Octants of hexahedra: 3 quarter faces on the element's faces, 3 inside."""
+    from skfem import MeshHex1
+    r = MeshHex1.init_refdom().p.T.round().astype(int)  # (8, 3) reference vertices
 
     def flip(k, d):
         q = r[k].copy()
@@ -232,64 +301,55 @@ def pieces_hex(mesh, tind):
         return int(np.nonzero((r == q).all(axis=1))[0][0])
 
     def face_nodes(k, d):
-        return [j for j in range(8) if r[j, d] == r[k, d]]
+        return tuple(j for j in range(8) if r[j, d] == r[k, d])
 
-    def face_center(k, d):
-        fn = np.sort(t[face_nodes(k, d)], axis=0)  # canonical order
-        return p[:, fn].sum(axis=1) / 4.0
-
-    keys, xbs, nws, signs = [], [], [], []
-    for k in range(8):
-        v = t[k]
-        rc = r[k] * 1.0
-        # a point inside the piece: its reference octant centre, mapped trilinearly
-        w8 = np.prod(1 - np.abs((rc + 0.5) / 2 - r), axis=1)  # (8,) weights
-        pc = np.einsum("j,djn->dn", w8, p[:, t])
-        faces = []
+    def faces(k):
+        out = []
         for d in range(3):
             d1, d2 = [x for x in range(3) if x != d]
-            # element-boundary quarter face in plane s_d = r_k[d]
-            fnodes = np.sort(t[face_nodes(k, d)], axis=0)
-            C = np.array([p[:, v], _midpoint(p, v, t[flip(k, d1)]), face_center(k, d),
-                          _midpoint(p, v, t[flip(k, d2)])])
-            faces.append((np.c_[np.zeros(ne, int), fnodes.T, v], C))
-            # internal quarter face in plane s_d = 1/2, shared with flip(k, d)
-            kk = flip(k, d)
-            C2 = np.array([_midpoint(p, v, t[kk]), face_center(k, d2), center,
-                           face_center(k, d1)])
-            faces.append((np.c_[np.ones(ne, int), tind, np.full(ne, min(k, kk)),
-                                np.full(ne, max(k, kk)), np.zeros((ne, 2), int)], C2))
-        for key, C in faces:
-            x, nw = _bilinear_face(C)
-            n0 = nw.sum(axis=1).T  # (3, n)
-            out = np.einsum("dn,dn->n", C.mean(axis=0) - pc, n0)
-            keys.append(key)
-            xbs.append(x)
-            nws.append(nw)
-            signs.append(np.where(out > 0, 1.0, -1.0))
-    nf = 6
-    K = np.stack(keys).reshape(8, nf, ne, 6).transpose(2, 0, 1, 3).reshape(-1, 6)
-    X = np.stack(xbs).reshape(8, nf, ne, 4, 3).transpose(2, 0, 1, 3, 4).reshape(-1, 4, 3)
-    N = np.stack(nws).reshape(8, nf, ne, 4, 3).transpose(2, 0, 1, 3, 4).reshape(-1, 4, 3)
-    S = np.stack(signs).reshape(8, nf, ne).transpose(2, 0, 1).ravel()
-    O = np.repeat(tind, 8 * nf)
-    first, inv = _unique_rows(K)
-    return _finish(np.repeat(tind, 8), np.tile(np.arange(8), ne), t.T.ravel(), inv, S,
-                   X, N, O, first, nf)
+            out.append((0, face_nodes(k, d), [_vertex(k), _mid(k, flip(k, d1)),
+                                              _centroid(face_nodes(k, d)),
+                                              _mid(k, flip(k, d2))]))
+            out.append((1, flip(k, d), [_mid(k, flip(k, d)), _centroid(face_nodes(k, d2)),
+                                        _centroid(range(8)), _centroid(face_nodes(k, d1))]))
+        return out
+
+    return _subhex_pieces(mesh, tind, faces)
+
+
+def pieces_tet(mesh, tind):
+    """Tetrahedra cut into 4 hexahedra through the centroid, face centroids and
+    edge midpoints: per vertex 3 faces on the tetrahedron's faces, 3 inside."""
+    def faces(k):
+        others = [j for j in range(4) if j != k]
+        out = []
+        for j1, j2 in ((others[0], others[1]), (others[1], others[2]),
+                       (others[0], others[2])):
+            out.append((0, (k, j1, j2), [_vertex(k), _mid(k, j1), _centroid((k, j1, j2)),
+                                         _mid(k, j2)]))
+        for j in others:
+            l1, l2 = [x for x in others if x != j]
+            out.append((1, j, [_mid(k, j), _centroid((k, j, l1)), _centroid(range(4)),
+                               _centroid((k, j, l2))]))
+        return out
+
+    return _subhex_pieces(mesh, tind, faces)
 
 
 def zone_pieces(mesh, tind):
     """The pieces of the zone elements ``tind`` (1D, triangles, quads, hexes)."""
-    from skfem import MeshHex1, MeshLine1, MeshQuad1, MeshTri1
+    from skfem import MeshHex1, MeshLine1, MeshQuad1, MeshTet1, MeshTri1
     if isinstance(mesh, MeshLine1):
         return pieces_1d(mesh, tind)
     if isinstance(mesh, (MeshTri1, MeshQuad1)):
         return pieces_2d(mesh, tind)
     if isinstance(mesh, MeshHex1):
         return pieces_hex(mesh, tind)
+    if isinstance(mesh, MeshTet1):
+        return pieces_tet(mesh, tind)
     raise NotImplementedError(
-        f"Smoothed integration is implemented on MeshLine1, MeshTri1, MeshQuad1 and "
-        f"MeshHex1, not {type(mesh).__name__}; use integration='gauss' there.")
+        f"Smoothed integration is implemented on MeshLine1, MeshTri1, MeshQuad1, "
+        f"MeshTet1 and MeshHex1, not {type(mesh).__name__}; use integration='gauss'.")
 
 
 @numba.njit(cache=True)
