@@ -178,7 +178,6 @@ class MeshfreeBasis(AbstractBasis):
         self.a = self.support * self.h
         self._xp = np.ascontiguousarray(mesh.p[:, self.particles].T)
         self._xf = np.ascontiguousarray(mesh.p.T)
-        self._diam = self._cell_diameter(self.tind)
         if self.order > 1 and len(interface_nodes(mesh, self.tind)) > 0:
             warnings.warn(
                 f"order={self.order} exceeds the FE order 1: particle functions no "
