@@ -1,0 +1,30 @@
+"""Neighbour search: the per-cell search equals the per-point reference."""
+import numpy as np
+import pytest
+
+from skfem_meshfree.neighbours import find_neighbours, find_neighbours_in_cells, nodal_spacing
+
+from .helpers import make_mesh
+
+
+@pytest.mark.parametrize("kind", ["line", "tri", "quad", "tet", "hex"])
+@pytest.mark.parametrize("spherical", [False, True])
+def test_cell_search_matches_point_search(kind, spherical):
+    m = make_mesh(kind, 10 if kind in ("line", "tri", "quad") else 5, 0.2, 1)
+    rng = np.random.default_rng(0)
+    cells = rng.integers(0, m.nelements, 2000)
+    if m.refdom.nnodes == m.dim() + 1 and m.dim() > 1:
+        X = rng.dirichlet(np.ones(m.dim() + 1), 2000).T[1:]
+    else:
+        X = rng.uniform(0, 1, (m.dim(), 2000))
+    x = m._mapping().F(X[:, :, None], tind=cells)[:, :, 0].T
+    xp = m.p.T.copy()
+    ap = nodal_spacing(m) * rng.uniform(1.0, 3.0, m.nvertices)  # varying supports
+    a = find_neighbours(x, xp, ap, spherical)
+    b = find_neighbours_in_cells(x, cells, m, xp, ap, spherical)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    # brute force on a few points
+    for g in range(0, 2000, 400):
+        d = (np.linalg.norm(xp - x[g], axis=1) if spherical
+             else np.abs(xp - x[g]).max(axis=1))
+        assert np.array_equal(np.nonzero(d < ap)[0], a[1][a[0][g]:a[0][g + 1]])
