@@ -4,7 +4,8 @@
 vector field, n = 1, c = 2, the time to build a MeshfreeBasis with LBI (4
 points per cell), with Gauss on the same 4 points per cell (2 x 2), with SCNI
 (one point per node) and with Gauss on one point per cell (about as many
-points), and scikit-fem's ``Basis`` (Q1, its default 3 x 3 points), all in one
+points), LBI and SCNI with the 1-point (midpoint) rule on the cell sides
+(``segment_points=1``), and scikit-fem's ``Basis`` (Q1, its default 3 x 3 points), all in one
 process after JIT warm-up; best of 3.  Writes
 ``benchmarks/results/integration.json``.
 """
@@ -41,8 +42,10 @@ def main(argv=None):
     small = skfem.MeshQuad1.init_tensor(g[:6], g[:6])
     cases = {
         "lbi": dict(integration="lbi"),
+        "lbi, 1 point per side": dict(integration="lbi", segment_points=1),
         "gauss 2x2 (same points as lbi)": dict(integration="gauss", intorder=3),
         "scni": dict(integration="scni"),
+        "scni, 1 point per side": dict(integration="scni", segment_points=1),
         "gauss 1 point per cell (~ scni's points)": dict(integration="gauss", intorder=1),
     }
     for kw in cases.values():  # JIT warm-up
@@ -51,12 +54,16 @@ def main(argv=None):
     for name, kw in cases.items():
         res[name] = best_of(lambda kw=kw: MeshfreeBasis(m, e, order=1, support=2.0, **kw))
     res["lbi / gauss same points"] = res["lbi"] / res["gauss 2x2 (same points as lbi)"]
+    res["lbi 1-pt sides / gauss same points"] = (res["lbi, 1 point per side"]
+                                                 / res["gauss 2x2 (same points as lbi)"])
     res["scni / gauss ~same points"] = (res["scni"]
                                         / res["gauss 1 point per cell (~ scni's points)"])
+    res["scni 1-pt sides / gauss ~same points"] = (
+        res["scni, 1 point per side"] / res["gauss 1 point per cell (~ scni's points)"])
     res["lbi / fe basis"] = res["lbi"] / res["fe_basis_s"]
     res["scni / fe basis"] = res["scni"] / res["fe_basis_s"]
     for k, v in res.items():
-        print(f"{k:>45}: {v:.3g}" + (" s" if not k.startswith(("lbi /", "scni /", "n")) else ""))
+        print(f"{k:>45}: {v:.3g}" + (" s" if "/" not in k and k != "n" else ""))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(res, indent=2))
     return res

@@ -38,6 +38,11 @@ MODELS = {
     "RK LBI": {"kind": "mf", "integration": "lbi"},
     "FE/LBI coupled": {"kind": "coupled", "integration": "lbi"},
 }
+#: variants run by tests and the README, not by the speed-vs-error study
+VARIANTS = {
+    "RK LBI 1-point sides": {"kind": "mf", "integration": "lbi", "segment_points": 1},
+}
+ALL_MODELS = {**MODELS, **VARIANTS}
 EVAL_ORDER = 7  # 4 x 4 Gauss points per cell
 #: sparse direct solver for every model: SuperLU with a symmetric ordering
 #: (5x faster than the default COLAMD on the RK systems, which are symmetric)
@@ -115,14 +120,14 @@ def _strain(prob, x):
 
 def _make(mesh, model, order, support, vector, mf_mask):
     """Bases of a model: FE (maybe Q2), pure RK, or coupled FE/RK."""
-    cfg = MODELS[model]
+    cfg = ALL_MODELS[model]
     scal = skfem.ElementQuad2() if cfg.get("elem") == "q2" else skfem.ElementQuad1()
     e = skfem.ElementVector(scal) if vector else scal
     if cfg["kind"] == "fe":
         b = skfem.Basis(mesh, e)
         ev = [skfem.Basis(mesh, e, intorder=EVAL_ORDER)]
         return [b], ev, b
-    opts = {k: cfg[k] for k in ("integration", "intorder") if k in cfg}
+    opts = {k: cfg[k] for k in ("integration", "intorder", "segment_points") if k in cfg}
     if cfg["kind"] == "mf":
         mf = MeshfreeBasis(mesh, e, order=order, support=support, **opts)
         ev = [MeshfreeBasis(mesh, e, order=order, support=support, integration="gauss",
@@ -210,7 +215,7 @@ def solve_elastic(prob, mesh, model, order=1, support=2.0):
         out["tip"] = float(d[bases[0].nodal_dofs[1][tip[0]]]) if len(tip) else None
     else:
         node = int(np.argmin(np.hypot(mesh.p[0], mesh.p[1] - 1.0)))
-        owner = main if MODELS[model]["kind"] != "fe" else bases[0]
+        owner = main if ALL_MODELS[model]["kind"] != "fe" else bases[0]
         out["sxx_at_hole"] = float(_sxx_at_node(prob, owner, d, node))
     return out
 

@@ -32,13 +32,14 @@ CASES = [(1, 1.5), (1, 2.0), (1, 3.0), (2, 2.5), (2, 3.0)]
 REFERENCE = {"integration": "gauss", "intorder": 10}
 
 
-def spectrum(n, order, support, integration, intorder=None):
+def spectrum(n, order, support, integration, intorder=None, segment_points=2):
     """Zero-eigenvalue count of K, generalized eigenvalues and vectors, basis."""
     g = np.linspace(0.0, 1.0, n)
     m = skfem.MeshQuad1.init_tensor(g, g)
+    kw = {} if integration == "gauss" else {"segment_points": segment_points}
     b = MeshfreeBasis(m, skfem.ElementVector(skfem.ElementQuad1()), order=order,
                       support=support, integration=integration, intorder=intorder,
-                      boundary="interface")
+                      boundary="interface", **kw)
     K = skfem.asm(FORM, b).toarray()
     M = consistent_mass(b).toarray()
     lk = np.linalg.eigvalsh(K)
@@ -47,14 +48,15 @@ def spectrum(n, order, support, integration, intorder=None):
     return zeros, lam, X, b
 
 
-def compare(n, order, support, scheme):
+def compare(n, order, support, scheme, segment_points=2):
     """The figures of one scheme against the reference."""
     _, ref, _, _ = spectrum(n, order, support, **REFERENCE)
-    zeros, lam, _, _ = spectrum(n, order, support, scheme)
+    zeros, lam, _, _ = spectrum(n, order, support, scheme, segment_points=segment_points)
     ratio = lam[3:13] / ref[3:13]
     band = 0.9 * ref[12]
     spurious = int((lam[3:] < band).sum() - (ref[3:] < band).sum())
     return {"n": n, "order": order, "support": support, "scheme": scheme,
+            "segment_points": segment_points,
             "zero_eigenvalues": zeros, "ratio_min": float(ratio.min()),
             "ratio_max": float(ratio.max()), "spurious_modes": spurious}
 

@@ -21,7 +21,7 @@ from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
 from .integration import integration_points
-from .integration.smoothing import smoothed_gradients
+from .integration.smoothing import segment_rule, smoothed_gradients
 from .kernels import parse_kernel
 from .layout import cell_layout, component_views, merge_by_point
 from .neighbours import find_neighbours_in_cells, nodal_spacing
@@ -121,6 +121,12 @@ class MeshfreeBasis(AbstractBasis):
         conditions go through :func:`skfem.condense` and tractions through a
         plain :class:`skfem.FacetBasis`; with ``"interface"`` use
         :func:`~skfem_meshfree.condense_nodal`.
+    segment_points : {2, 1}
+        Gauss points per straight side of a 2D smoothing cell (``"lbi"``,
+        ``"scni"``).  2 (METHOD.md) integrates the quadratics of n = 2 exactly;
+        1, the midpoint rule, is also linearly exact (patch tests and eq. 15
+        hold to round-off) and builds an LBI basis about 1.5x faster (the
+        README has the figures).  1D cells have points, 3D faces keep 2 x 2.
 
     Raises
     ------
@@ -147,7 +153,7 @@ class MeshfreeBasis(AbstractBasis):
 
     def __init__(self, mesh, elem, elements=None, *, order=1, support=None,
                  kernel="cubic", integration=None, intorder=None,
-                 boundary="fe"):
+                 boundary="fe", segment_points=2):
         scalar = _check_mesh_element(mesh, elem)
         if order not in (0, 1, 2):
             raise ValueError(f"order={order!r}; the reproducing order must be "
@@ -168,6 +174,8 @@ class MeshfreeBasis(AbstractBasis):
         self.boundary = boundary
         self.integration = integration
         self.intorder = intorder
+        segment_rule(segment_points)  # validates
+        self.segment_points = int(segment_points)
 
         self.tind = (np.arange(mesh.nelements, dtype=np.int64) if elements is None
                      else np.asarray(mesh.normalize_elements(elements), dtype=np.int64))
@@ -206,14 +214,17 @@ class MeshfreeBasis(AbstractBasis):
     # -- construction ---------------------------------------------------------
 
     def _cell_diameter(self, cells):
-        """Largest vertex distance of each cell (the monomial scale's base)."""
-        pv = self.mesh.p[:, self.mesh.t[:, cells]]  # (dim, nverts, ncells)
-        nv = pv.shape[1]
-        d = np.zeros(len(cells))
-        for i in range(nv):
-            for j in range(i + 1, nv):
-                d = np.maximum(d, np.linalg.norm(pv[:, i] - pv[:, j], axis=0))
-        return d
+        """Largest vertex distance of each cell (the monomial scale's base);
+        computed once for the whole mesh, then looked up."""
+        if getattr(self, "_diam", None) is None:
+            pv = self.mesh.p[:, self.mesh.t]  # (dim, nverts, nelements)
+            nv = pv.shape[1]
+            d = np.zeros(pv.shape[2])
+            for i in range(nv):
+                for j in range(i + 1, nv):
+                    d = np.maximum(d, np.sqrt(((pv[:, i] - pv[:, j]) ** 2).sum(axis=0)))
+            self._diam = d
+        return self._diam[cells]
 
     def _fe_functions(self, cells, local):
         """FE functions of the cells' nodes at local points, shapes
@@ -269,6 +280,8 @@ class MeshfreeBasis(AbstractBasis):
         bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
         if len(bad):
             self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
+        if not gradient:  # zero-width gradients: nothing to copy
+            dpsi, fdphi = dpsi[:, :0], fdphi[:, :0]
         return merge_by_point(pptr, self.particles[pnbr], psi, dpsi, fptr, fnod, fphi,
                               fdphi)
 

@@ -7,6 +7,13 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+#: A particle sees a point if their distance is below ``a_I (1 - EDGE_TOL)``:
+#: points that lie on a support's edge up to round-off (cell edges and nodes of
+#: regular grids, where ``c h`` is a multiple of the step) would otherwise
+#: keep particles whose window there is ~1e-30, which double the local
+#: functions of smoothed schemes for nothing.
+EDGE_TOL = 1e-9
+
 
 def mesh_edges(mesh):
     """Edges of a scikit-fem mesh as a ``(2, nedges)`` node array."""
@@ -54,9 +61,10 @@ def _support_groups(ap, ratio=1.5):
 def find_neighbours(x, xp, ap, spherical=False):
     """Particles whose support contains each point, in CSR layout by point.
 
-    A particle is a neighbour of ``x`` if ``|x - x_I| < a_I`` in the max norm
-    (box support) or the Euclidean norm (spherical support); the window is
-    zero on and beyond the support's edge, so such particles are left out.
+    A particle is a neighbour of ``x`` if ``|x - x_I| < a_I (1 - EDGE_TOL)``
+    in the max norm (box support) or the Euclidean norm (spherical support);
+    the window is zero on and beyond the support's edge and below 1e-26
+    within ``EDGE_TOL`` of it, so such particles are left out.
     Particles are searched in groups of similar support radius (within a
     factor 1.5), each with :meth:`scipy.spatial.cKDTree.sparse_distance_matrix`
     at the group's largest radius, so graded meshes cost little extra.
@@ -91,7 +99,7 @@ def find_neighbours(x, xp, ap, spherical=False):
         S = tree.sparse_distance_matrix(sub, float(ap[grp].max()), p=p,
                                         output_type="ndarray")
         part = grp[S["j"]]
-        keep = S["v"] < ap[part]
+        keep = S["v"] < ap[part] * (1.0 - EDGE_TOL)
         keys.append(S["i"][keep].astype(np.int64) * npart + part[keep])
     key = np.sort(np.concatenate(keys))
     pts, part = np.divmod(key, npart)
@@ -131,9 +139,9 @@ def _inside(x, y, a, spherical):
         r = 0.0
         for d in range(x.shape[0]):
             r += (x[d] - y[d]) ** 2
-        return r < a * a
+        return r < (a * (1.0 - EDGE_TOL)) ** 2
     for d in range(x.shape[0]):
-        if abs(x[d] - y[d]) >= a:
+        if abs(x[d] - y[d]) >= a * (1.0 - EDGE_TOL):
             return False
     return True
 

@@ -29,10 +29,12 @@ def test_poisson_rates(model):
     assert r[-1]["l2"] < 1e-3
 
 
-def test_beam_tip_deflection_lbi_49x13():
-    """Measured: -0.0089133, 0.15% from the exact -0.0089000."""
+@pytest.mark.parametrize("model", ["RK LBI", "RK LBI 1-point sides"])
+def test_beam_tip_deflection_lbi_49x13(model):
+    """Measured: -0.0089133, 0.15% from the exact -0.0089000 (2 points per
+    side; 1 point: see the README)."""
     beam = P.Beam()
-    r = P.solve_elastic(beam, beam.mesh(48, 12), "RK LBI")
+    r = P.solve_elastic(beam, beam.mesh(48, 12), model)
     assert abs(r["tip"] / beam.TIP - 1) < 0.005
 
 

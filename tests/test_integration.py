@@ -61,10 +61,12 @@ def interior_particles(mf):
     return np.array(keep, dtype=int)
 
 
-@pytest.mark.parametrize("kind", ["line", "tri", "quad", "tet", "hex"])
+@pytest.mark.parametrize("kind, segment_points",
+                         [("line", 2), ("tri", 2), ("quad", 2), ("tet", 2), ("hex", 2),
+                          ("tri", 1), ("quad", 1)])
 @pytest.mark.parametrize("scheme", ["lbi", "scni"])
 @pytest.mark.parametrize("boundary", ["fe", "interface"])
-def test_first_integration_constraint(kind, scheme, boundary):
+def test_first_integration_constraint(kind, segment_points, scheme, boundary):
     n = {"line": 24, "tri": 14, "quad": 14, "tet": 10, "hex": 8}[kind]
     # h_I is the longest edge: the cube diagonal on these tetrahedra, so
     # c = 1.2 there is about the c = 2 of the other meshes
@@ -73,7 +75,8 @@ def test_first_integration_constraint(kind, scheme, boundary):
     e = {"line": skfem.ElementLineP1(), "tri": skfem.ElementTriP1(),
          "quad": skfem.ElementQuad1(), "tet": skfem.ElementTetP1(),
          "hex": skfem.ElementHex1()}[kind]
-    mf = MeshfreeBasis(m, e, order=1, support=c, integration=scheme, boundary=boundary)
+    mf = MeshfreeBasis(m, e, order=1, support=c, integration=scheme, boundary=boundary,
+                       segment_points=segment_points)
     tot, big = first_constraint(mf)
     # boundary="fe": every particle function vanishes on the zone boundary (n = 1)
     nodes = mf.particles if boundary == "fe" else interior_particles(mf)
@@ -85,22 +88,24 @@ def test_first_integration_constraint(kind, scheme, boundary):
     assert (np.abs(tg[:, nodes]).max(axis=0) / bg[nodes]).max() > 1e-6  # Gauss violates
 
 
-def coupled(scheme, boundary, support, kind="quad", vector=True, n=10):
+def coupled(scheme, boundary, support, kind="quad", vector=True, n=10, segment_points=2):
     m = with_zones(make_mesh(kind, n, 0.2, 11))
     e = skfem.ElementQuad1() if kind == "quad" else skfem.ElementTriP1()
     if vector:
         e = skfem.ElementVector(e)
     fe = skfem.Basis(m, e, elements="fe")
+    kw = {} if scheme == "gauss" else {"segment_points": segment_points}
     mf = MeshfreeBasis(m, e, elements="mf", order=1, support=support, boundary=boundary,
-                       integration=scheme)
+                       integration=scheme, **kw)
     return m, e, fe, mf
 
 
 def solve_patch(scheme, boundary, support, kind="quad", problem="elasticity",
-                mixed=False):
+                mixed=False, segment_points=2):
     """Max nodal error / max|u| of the linear patch test."""
     vector = problem == "elasticity"
-    m, e, fe, mf = coupled(scheme, boundary, support, kind, vector)
+    m, e, fe, mf = coupled(scheme, boundary, support, kind, vector,
+                           segment_points=segment_points)
     form = linear_elasticity(LAM, MU) if vector else laplace
     K = skfem.asm(form, [fe, mf])
     f = np.zeros(fe.N)
@@ -131,8 +136,25 @@ def solve_patch(scheme, boundary, support, kind="quad", problem="elasticity",
 @pytest.mark.parametrize("support", [1.5, 2.0, 3.0])
 @pytest.mark.parametrize("problem", ["elasticity", "poisson"])
 @pytest.mark.parametrize("mixed", [False, True])
-def test_linear_patch_boundary_fe_is_exact(scheme, support, problem, mixed):
-    assert solve_patch(scheme, "fe", support, problem=problem, mixed=mixed) < 1e-9
+@pytest.mark.parametrize("segment_points", [2, 1])
+def test_linear_patch_boundary_fe_is_exact(scheme, support, problem, mixed, segment_points):
+    assert solve_patch(scheme, "fe", support, problem=problem, mixed=mixed,
+                       segment_points=segment_points) < 1e-9
+
+
+@pytest.mark.parametrize("kind", ["quad", "tri"])
+@pytest.mark.parametrize("scheme", ["lbi", "scni"])
+def test_midpoint_segment_rule_changes_the_gradients_only_slightly(kind, scheme):
+    """The 1-point rule is another quadrature, not the same one (so the option
+    does something), yet the stiffness differs by O(h^2) only."""
+    m = make_mesh(kind, 12, 0.2, 3)
+    e = skfem.ElementQuad1() if kind == "quad" else skfem.ElementTriP1()
+    b2, b1 = (MeshfreeBasis(m, e, order=1, support=2.0, integration=scheme,
+                            segment_points=s) for s in (2, 1))
+    K2, K1 = (skfem.asm(laplace, b).toarray() for b in (b2, b1))
+    diff = np.abs(K1 - K2).max() / np.abs(K2).max()
+    assert 1e-6 < diff < 0.1
+    assert np.allclose(b1.dx, b2.dx, rtol=1e-12)  # cell measures are exact with both
 
 
 @pytest.mark.parametrize("support", [1.5, 2.0, 3.0])

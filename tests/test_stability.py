@@ -28,8 +28,8 @@ stab = importlib.util.module_from_spec(SPEC)
 SPEC.loader.exec_module(stab)
 
 
-def check_lbi(n, order, c):
-    r = stab.compare(n, order, c, "lbi")
+def check_lbi(n, order, c, segment_points=2):
+    r = stab.compare(n, order, c, "lbi", segment_points)
     assert r["zero_eigenvalues"] == 3
     assert 0.95 <= r["ratio_min"] and r["ratio_max"] <= 1.05
     assert r["spurious_modes"] == 0
@@ -38,6 +38,11 @@ def check_lbi(n, order, c):
 @pytest.mark.parametrize("order, c", stab.CASES)
 def test_lbi_is_stable_11(order, c):
     check_lbi(11, order, c)
+
+
+@pytest.mark.parametrize("order, c", stab.CASES)
+def test_lbi_with_midpoint_segment_rule_is_stable_11(order, c):
+    check_lbi(11, order, c, segment_points=1)
 
 
 @pytest.mark.slow

@@ -46,7 +46,7 @@ def boundary_points(pieces):
 def lbi_points(basis):
     """Integration points of ``integration="lbi"``."""
     mesh, tind = basis.mesh, basis.tind
-    P = zone_pieces(mesh, tind)
+    P = zone_pieces(mesh, tind, basis.segment_points)
     X, W = _low_order_rule(mesh)
     ref = mesh.init_refdom().p  # (dim, nv) reference vertices
     nv = ref.shape[1]

@@ -22,7 +22,7 @@ from .smoothing import zone_pieces
 def scni_points(basis):
     """Integration points of ``integration="scni"`` (one per zone node)."""
     mesh, tind = basis.mesh, basis.tind
-    P = zone_pieces(mesh, tind)
+    P = zone_pieces(mesh, tind, basis.segment_points)
     nodes, cell_of_piece = np.unique(P.node, return_inverse=True)
     nn = len(nodes)
     nf = P.face_ptr[1] - P.face_ptr[0]

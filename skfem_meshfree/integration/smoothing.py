@@ -28,7 +28,8 @@ Each piece holds exactly one point of the element's low-order Gauss rule
 (the LBI sub-cell of METHOD.md), and the pieces around a node form its
 median-dual cell (the SCNI cell).  Shared sub-faces are built once, from
 canonical corner coordinates, and referenced by each side with a sign, so
-telescoping is exact.  Segments get 2 Gauss points, bilinear faces 2 x 2;
+telescoping is exact.  Segments get 2 Gauss points (or the midpoint, see
+:func:`segment_rule`), bilinear faces 2 x 2;
 a piece's measure is computed from the same boundary quadrature,
 :math:`|C| = \frac{1}{d}\oint \mathbf{x}\cdot\mathbf{n}`, which is exact for
 these shapes, so linear fields have exact smoothed gradients.
@@ -39,6 +40,24 @@ import numba
 import numpy as np
 
 G2 = np.array([0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0)])
+G1 = np.array([0.5])
+#: Gauss points on [0, 1] for the straight sides of 2D pieces, by count
+SEGMENT_RULES = {1: G1, 2: G2}
+
+
+def segment_rule(npoints):
+    """Points on [0, 1] of the ``npoints``-point Gauss rule for 2D piece sides.
+
+    Both rules integrate a linear function exactly on a straight side, so the
+    smoothed gradient of a linear field is exact with either; 2 points
+    (METHOD.md) also integrate the quadratics of n = 2 exactly.
+    """
+    try:
+        return SEGMENT_RULES[int(npoints)]
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"segment_points={npoints!r}; use 2 (the 2-point Gauss "
+                         "rule, METHOD.md) or 1 (the midpoint rule: also linearly "
+                         "exact, about 40% fewer shape function evaluations).") from None
 
 
 @dataclass
@@ -109,12 +128,12 @@ def _finish(elem, local, node, fid, fsign, xb_all, nw_all, owner_all, first, nfa
     return Pieces(elem, local, node, face_ptr, fid, fsign, xb, nw, owner, vol, lb)
 
 
-def _segment(A, B):
-    """2-point Gauss on segments A->B (dim=2): points and rot(B - A) w."""
+def _segment(A, B, G=G2):
+    """Gauss rule ``G`` on segments A->B (dim=2): points and rot(B - A) w."""
     d = B - A  # (2, n)
-    x = A[None] + G2[:, None, None] * d[None]  # (2q, 2, n)
+    x = A[None] + G[:, None, None] * d[None]  # (q, 2, n)
     n = np.array([d[1], -d[0]])  # outward for a counter-clockwise boundary
-    nw = np.broadcast_to(n[None] / len(G2), x.shape)
+    nw = np.broadcast_to(n[None] / len(G), x.shape)
     return np.transpose(x, (2, 0, 1)), np.transpose(nw, (2, 0, 1)).copy()
 
 
@@ -157,7 +176,8 @@ def pieces_1d(mesh, tind):
                    L[:, None, None])
 
 
-def pieces_2d(mesh, tind):
+def pieces_2d(mesh, tind, segment_points=2):
+    G = segment_rule(segment_points)
     p = mesh.p
     t = mesh.t[:, tind]
     nv, ne = t.shape
@@ -180,9 +200,9 @@ def pieces_2d(mesh, tind):
         # (straight lines of the reference element map to the physical
         # segments linearly in the parameter, for triangles and bilinear quads)
         for key, A, B, RA, RB in segs:
-            refs.append(np.broadcast_to(RA[None, None] + G2[None, :, None]
-                                        * (RB - RA)[None, None], (ne, len(G2), 2)))
-            x, nw = _segment(A, B)
+            refs.append(np.broadcast_to(RA[None, None] + G[None, :, None]
+                                        * (RB - RA)[None, None], (ne, len(G), 2)))
+            x, nw = _segment(A, B, G)
             mid = 0.5 * (A + B)
             out = np.einsum("dn,dn->n", mid - pc, np.array([B[1] - A[1], A[0] - B[0]]))
             keys.append(key)
@@ -193,17 +213,58 @@ def pieces_2d(mesh, tind):
     nf = 4
     # arrange piece by piece: piece index e * nv + k, faces in order
     K = np.stack(keys).reshape(nv, nf, ne, 3).transpose(2, 0, 1, 3).reshape(-1, 3)
-    nqb = len(G2)
+    nqb = len(G)
     X = np.stack(xbs).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
     N = np.stack(nws).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
     S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
     O = np.stack(owners).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
     R = np.stack(refs).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
-    first, inv = _unique_rows(K)
+    ik = _edge_keys_2d(mesh, tind)
+    if ik is None:
+        first, inv = _unique_rows(K)
+    else:
+        first, inv = _dedup_keys(ik.reshape(nv, nf, ne).transpose(2, 0, 1).ravel())
     elem = np.repeat(tind, nv)
     local = np.tile(np.arange(nv), ne)
     node = t.T.ravel()
     return _finish(elem, local, node, inv, S, X, N, O, first, nf, R)
+
+
+def _dedup_keys(keys):
+    """:func:`_unique_rows` for non-negative integer keys, without sorting."""
+    n = int(keys.max(initial=-1)) + 1
+    pos = np.full(n, -1, dtype=np.int64)
+    pos[keys] = np.arange(len(keys))
+    present = pos >= 0
+    rank = np.cumsum(present) - 1
+    return pos[present], rank[keys]
+
+
+def _edge_keys_2d(mesh, tind):
+    """Integer keys of the 2D piece sides, in the order pieces_2d lists them
+    (per vertex k: the halves of edges (k, k+1) and (k-1, k) at vertex k, then
+    the two internal sides): ``2 f + end`` for the half of facet ``f`` at its
+    ``end`` node, ``2 nfacets + e nv + k`` for internal side k of zone element e.
+    None where the mesh's ``t2f`` does not list edge k as (t[k], t[k+1])."""
+    t = mesh.t[:, tind]
+    nv, ne = t.shape
+    t2f = mesh.t2f[:, tind]
+    fac = mesh.facets
+    nfac = fac.shape[1]
+    for k in range(nv):
+        if not np.array_equal(np.sort(fac[:, t2f[k]], axis=0),
+                              np.sort(t[[k, (k + 1) % nv]], axis=0)):
+            return None
+    keys = []
+    e = np.arange(ne)
+    for k in range(nv):
+        v = t[k]
+        fn, fp = t2f[k], t2f[(k - 1) % nv]
+        keys.append(2 * fn + (fac[1, fn] == v))
+        keys.append(2 * fp + (fac[1, fp] == v))
+        keys.append(2 * nfac + e * nv + k)
+        keys.append(2 * nfac + e * nv + (k - 1) % nv)
+    return np.stack(keys).astype(np.int64)
 
 
 def _bilinear_face(C):
@@ -336,13 +397,15 @@ def pieces_tet(mesh, tind):
     return _subhex_pieces(mesh, tind, faces)
 
 
-def zone_pieces(mesh, tind):
-    """The pieces of the zone elements ``tind`` (1D, triangles, quads, hexes)."""
+def zone_pieces(mesh, tind, segment_points=2):
+    """The pieces of the zone elements ``tind`` (1D, triangles, quads, hexes,
+    tetrahedra); ``segment_points`` per straight side in 2D (3D faces keep
+    2 x 2 points: one point is not linearly exact on a bilinear face)."""
     from skfem import MeshHex1, MeshLine1, MeshQuad1, MeshTet1, MeshTri1
     if isinstance(mesh, MeshLine1):
         return pieces_1d(mesh, tind)
     if isinstance(mesh, (MeshTri1, MeshQuad1)):
-        return pieces_2d(mesh, tind)
+        return pieces_2d(mesh, tind, segment_points)
     if isinstance(mesh, MeshHex1):
         return pieces_hex(mesh, tind)
     if isinstance(mesh, MeshTet1):
