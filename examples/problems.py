@@ -5,6 +5,10 @@
   traction at x = L; exact tip deflection u_y(L, 0) = -0.0089000.
 - ``plate``: the plate with a hole (Kirsch), from ``quickstart.py``.
 - ``poisson``: -Laplace u = f on the unit square, u = sin(pi x) sin(pi y).
+- ``poisson_smooth``: the same with u = exp(x) sin(2 y) + x y^2 and its
+  (nonhomogeneous) boundary values, by ``condense`` on the FE nodes or by
+  Nitsche's method (``skfem_meshfree.nitsche``); a solution without the
+  symmetries that make n = 1, c = 2 superconvergent on sin(pi x) sin(pi y).
 
 Models (``MODELS``): scikit-fem FE Q1 and Q2; RK (n = 1 unless ``order``) on the
 whole mesh with Gauss 2 x 2 or 4 x 4, SCNI or LBI; and a coupled FE/LBI model
@@ -25,7 +29,8 @@ from skfem.helpers import ddot, dot, grad, sym_grad
 from skfem.models.elasticity import linear_elasticity, linear_stress
 from skfem.models.poisson import laplace
 
-from skfem_meshfree import MeshfreeBasis
+from skfem_meshfree import MeshfreeBasis, MeshfreeFacetBasis
+from skfem_meshfree.nitsche import nitsche_laplace, nitsche_laplace_load
 
 HERE = Path(__file__).parent
 
@@ -267,6 +272,61 @@ def solve_poisson(n, model, order=1, support=2.0):
     return {"model": model, "n": n, "dofs": int(K.shape[0]),
             "l2": float(np.sqrt(e2 / 0.25)),
             "energy": float(np.sqrt(h2 / (np.pi ** 2 / 2))), "time_total": t1 - t0}
+
+
+def _smooth_exact(x):
+    return np.exp(x[0]) * np.sin(2 * x[1]) + x[0] * x[1] ** 2
+
+
+def _smooth_gradient(x):
+    return np.array([np.exp(x[0]) * np.sin(2 * x[1]) + x[1] ** 2,
+                     2 * np.exp(x[0]) * np.cos(2 * x[1]) + 2 * x[0] * x[1]])
+
+
+def solve_poisson_smooth(n, model, order=1, support=2.0, bc="nitsche", beta=100.0):
+    """-Laplace u = f on the unit square with u = exp(x) sin(2y) + x y^2 and
+    its boundary values, imposed by ``bc="nitsche"`` (weakly, on every
+    boundary facet: a MeshfreeFacetBasis on meshfree facets, a FacetBasis on
+    FE facets) or ``bc="condense"`` (nodal values on the FE nodes); returns
+    relative L2 and energy (H1 seminorm) errors."""
+    m = skfem.MeshQuad1.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
+    t0 = time.perf_counter()
+    bases, ev, mf = _make(m, model, order, support, False,
+                          lambda mid: (mid[0] > 0.25) & (mid[0] < 0.75))
+    K = skfem.asm(laplace, bases)
+    f = skfem.asm(skfem.LinearForm(
+        lambda v, w: (3 * np.exp(w.x[0]) * np.sin(2 * w.x[1]) - 2 * w.x[0]) * v), bases)
+    if bc == "nitsche":
+        facet_bases = []
+        for b in bases:
+            if isinstance(b, MeshfreeBasis):
+                facet_bases.append(MeshfreeFacetBasis(b))
+            else:
+                bf = m.boundary_facets()
+                zone = np.zeros(m.nelements, dtype=bool)
+                zone[b.tind] = True
+                facet_bases.append(skfem.FacetBasis(m, b.elem, facets=bf[zone[m.f2t[0, bf]]]))
+        K = K + skfem.asm(nitsche_laplace(beta), facet_bases)
+        f = f + skfem.asm(nitsche_laplace_load(_smooth_exact, beta), facet_bases)
+        d = skfem.solve(K, f, solver=SOLVER)
+    elif bc == "condense":
+        d = skfem.solve(*skfem.condense(K, f, x=_smooth_exact(bases[0].doflocs),
+                                        D=bases[0].get_dofs()), solver=SOLVER)
+    else:
+        raise ValueError(f"bc={bc!r}; use 'nitsche' or 'condense'.")
+    t1 = time.perf_counter()
+    l2 = skfem.Functional(lambda w: (w["uh"] - _smooth_exact(w.x)) ** 2)
+    h1 = skfem.Functional(lambda w: dot(grad(w["uh"]) - _smooth_gradient(w.x),
+                                        grad(w["uh"]) - _smooth_gradient(w.x)))
+    n2 = skfem.Functional(lambda w: _smooth_exact(w.x) ** 2)
+    g2 = skfem.Functional(lambda w: dot(_smooth_gradient(w.x), _smooth_gradient(w.x)))
+    e2 = sum(l2.assemble(b, uh=b.interpolate(d)) for b in ev)
+    h2 = sum(h1.assemble(b, uh=b.interpolate(d)) for b in ev)
+    u2 = sum(n2.assemble(b) for b in ev)
+    du2 = sum(g2.assemble(b) for b in ev)
+    return {"model": model, "n": n, "order": order, "support": support, "bc": bc,
+            "dofs": int(K.shape[0]), "l2": float(np.sqrt(e2 / u2)),
+            "energy": float(np.sqrt(h2 / du2)), "time_total": t1 - t0}
 
 
 def rate(h, err, last=3):

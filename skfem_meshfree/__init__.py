@@ -6,7 +6,8 @@ An implementation of the coupled FE / mesh-free method of Wu, Botkin and Wang
 from .assembly import set_fast_assembly
 from .basis import InconsistentMomentError, MeshfreeBasis
 from .constraints import condense_nodal
+from .facet import MeshfreeFacetBasis
 
-__all__ = ["MeshfreeBasis", "InconsistentMomentError", "condense_nodal",
-           "set_fast_assembly"]
+__all__ = ["MeshfreeBasis", "MeshfreeFacetBasis", "InconsistentMomentError",
+           "condense_nodal", "set_fast_assembly"]
 __version__ = "0.1.0"

@@ -383,7 +383,7 @@ class MeshfreeBasis(AbstractBasis):
         return type(self)(self.mesh, elem, elements=self.tind, order=self.order,
                           support=self.support, kernel=self.kernel,
                           integration=self.integration, intorder=self.intorder,
-                          boundary=self.boundary)
+                          boundary=self.boundary, segment_points=self.segment_points)
 
     def project(self, interp, elements=None, dtype=None):
         """L2 projection onto the basis (coefficients, zero off the zone)."""

@@ -46,13 +46,16 @@ def test_plate_stress_concentration_coupled():
 
 
 def test_order2_lbi_rates_and_accuracy():
-    """n = 2 (c = 3) against n = 1 (c = 2), LBI, Poisson, equal DOFs.
+    """n = 2 (c = 3) against n = 1 (c = 2), LBI, sin(pi x) sin(pi y), values on
+    the FE boundary nodes by condense, equal DOFs.
 
     Measured L2: n = 2 2.99e-2, 4.20e-3, 6.91e-4, 1.33e-4 (rate 2.49) against
-    n = 1 6.96e-3, 1.63e-3, 4.02e-4, 1.00e-4 (rate 2.01): n = 2 converges
-    faster but is *not* more accurate at equal DOFs on these meshes (4.3x
-    worse at 8^2, 1.3x at 64^2, closing); 6 x 6 Gauss shows the same, so it is
-    the basis (n = 1, c = 2 is superconvergent on uniform grids), not LBI.
+    n = 1 6.96e-3, 1.63e-3, 4.02e-4, 1.00e-4 (rate 2.01): n = 2 is *not* more
+    accurate here, for two reasons that the next test removes: with n = 2 the
+    particle functions do not vanish on the boundary, so values on the FE
+    nodes alone are not a consistent boundary condition (test_facet.py), and
+    n = 1, c = 2 is superconvergent on this symmetric solution (energy rate
+    2.27 instead of 1).
     """
     r1 = [P.solve_poisson(n, "RK LBI", order=1, support=2.0) for n in NS]
     r2 = [P.solve_poisson(n, "RK LBI", order=2, support=3.0) for n in NS]
@@ -62,6 +65,35 @@ def test_order2_lbi_rates_and_accuracy():
     ratio = np.array(l2) / np.array(l1)
     assert np.all(np.diff(ratio) < 0)  # the gap closes with refinement
     assert ratio[-1] < 1.5
+
+
+def test_order2_lbi_beats_order1_with_nitsche():
+    """u = exp(x) sin(2y) + x y^2, boundary values by Nitsche on every facet
+    (MeshfreeFacetBasis), LBI, 8^2 ... 64^2 cells, equal DOFs; relative errors.
+
+    Measured: n = 1, c = 2: L2 1.95e-3, 3.58e-4, 6.57e-5, 1.23e-5 (rate 2.43),
+    energy 3.19e-2, 1.13e-2, 4.00e-3, 1.41e-3 (1.50).  n = 2, c = 3.2: L2
+    8.77e-4, 1.40e-4, 2.95e-5, 6.74e-6 (2.19), energy 1.08e-2, 3.04e-3,
+    9.95e-4, 3.45e-4 (1.57): better at every level, 4x in energy.  The same
+    n = 2 with values on the FE nodes (condense): energy 1.25e-1 ... 1.77e-2,
+    rate 0.98.  (c = 3.2, not 3: see test_facet.py.)
+    """
+    r1 = [P.solve_poisson_smooth(n, "RK LBI", order=1, support=2.0) for n in NS]
+    r2 = [P.solve_poisson_smooth(n, "RK LBI", order=2, support=3.2) for n in NS]
+    assert [a["dofs"] for a in r1] == [b["dofs"] for b in r2]
+    for norm in ("l2", "energy"):
+        e1 = np.array([a[norm] for a in r1])
+        e2 = np.array([b[norm] for b in r2])
+        assert np.all(e2 < 0.6 * e1), norm
+    e1 = [a["energy"] for a in r1]
+    e2 = [b["energy"] for b in r2]
+    assert e2[-1] < 0.3 * e1[-1]
+    assert P.rate(H, e2) >= 1.5
+    assert P.rate(H, [b["l2"] for b in r2]) >= 2.1
+    rc = [P.solve_poisson_smooth(n, "RK LBI", order=2, support=3.2, bc="condense")
+          for n in NS]
+    assert P.rate(H, [r["energy"] for r in rc]) < 1.1
+    assert rc[-1]["energy"] > 10 * e2[-1]
 
 
 @pytest.mark.slow
