@@ -2,12 +2,13 @@
 
 ``python benchmarks/bench_integration.py [--n 200]`` prints, for n x n quads,
 vector field, n = 1, c = 2, the time to build a MeshfreeBasis with LBI (4
-points per cell), with Gauss on the same 4 points per cell (2 x 2), with SCNI
-(one point per node) and with Gauss on one point per cell (about as many
-points), LBI and SCNI with the 1-point (midpoint) rule on the cell sides
-(``segment_points=1``), and scikit-fem's ``Basis`` (Q1, its default 3 x 3 points), all in one
-process after JIT warm-up; best of 3.  Writes
-``benchmarks/results/integration.json``.
+points per cell, METHOD.md's 2 points per sub-cell side), with LBI and the
+midpoint rule on the sides (``segment_points=1``), with Gauss on the same 4
+points per cell (2 x 2), with SCNI (one point per node; 2 and 1 points per
+side) and with
+Gauss on one point per cell (about as many points), and scikit-fem's
+``Basis`` (Q1, its default 3 x 3 points), all in one process after JIT
+warm-up; best of 3.  Writes ``benchmarks/results/integration.json``.
 """
 import argparse
 import json

@@ -244,19 +244,31 @@ def _sxx_at_node(prob, basis, d, node):
     return 2 * prob.MU * exx + prob.LAM * (exx + eyy)
 
 
-def solve_poisson(n, model, order=1, support=2.0):
-    """-Laplace u = 2 pi^2 sin(pi x) sin(pi y) on the unit square, u = 0 on the
-    boundary; returns relative L2 and energy (H1 seminorm) errors."""
+def _poisson_system(n, model, order, support, source):
+    """Mesh, bases, stiffness and load of -Laplace u = source on the unit square
+    (meshfree for 0.25 < x < 0.75 in coupled models)."""
     m = skfem.MeshQuad1.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
-    t0 = time.perf_counter()
     bases, ev, _ = _make(m, model, order, support, False,
                          lambda mid: (mid[0] > 0.25) & (mid[0] < 0.75))
     K = skfem.asm(laplace, bases)
-    f = skfem.asm(skfem.LinearForm(
-        lambda v, w: 2 * np.pi ** 2 * np.sin(np.pi * w.x[0]) * np.sin(np.pi * w.x[1]) * v),
-        bases)
-    d = skfem.solve(*skfem.condense(K, f, D=bases[0].get_dofs()), solver=SOLVER)
-    t1 = time.perf_counter()
+    f = skfem.asm(skfem.LinearForm(lambda v, w: source(w.x) * v), bases)
+    return m, bases, ev, K, f
+
+
+def _poisson_errors(ev, d, ue, ge):
+    """Squared L2 and H1-seminorm errors and norms of the exact solution."""
+    l2 = skfem.Functional(lambda w: (w["uh"] - ue(w.x)) ** 2)
+    h1 = skfem.Functional(lambda w: dot(grad(w["uh"]) - ge(w.x), grad(w["uh"]) - ge(w.x)))
+    n2 = skfem.Functional(lambda w: ue(w.x) ** 2)
+    g2 = skfem.Functional(lambda w: dot(ge(w.x), ge(w.x)))
+    e2 = sum(l2.assemble(b, uh=b.interpolate(d)) for b in ev)
+    h2 = sum(h1.assemble(b, uh=b.interpolate(d)) for b in ev)
+    return e2, h2, sum(n2.assemble(b) for b in ev), sum(g2.assemble(b) for b in ev)
+
+
+def solve_poisson(n, model, order=1, support=2.0):
+    """-Laplace u = 2 pi^2 sin(pi x) sin(pi y) on the unit square, u = 0 on the
+    boundary; returns relative L2 and energy (H1 seminorm) errors."""
 
     def ue(x):
         return np.sin(np.pi * x[0]) * np.sin(np.pi * x[1])
@@ -265,10 +277,12 @@ def solve_poisson(n, model, order=1, support=2.0):
         return np.pi * np.array([np.cos(np.pi * x[0]) * np.sin(np.pi * x[1]),
                                  np.sin(np.pi * x[0]) * np.cos(np.pi * x[1])])
 
-    l2 = skfem.Functional(lambda w: (w["uh"] - ue(w.x)) ** 2)
-    h1 = skfem.Functional(lambda w: dot(grad(w["uh"]) - ge(w.x), grad(w["uh"]) - ge(w.x)))
-    e2 = sum(l2.assemble(b, uh=b.interpolate(d)) for b in ev)
-    h2 = sum(h1.assemble(b, uh=b.interpolate(d)) for b in ev)
+    t0 = time.perf_counter()
+    m, bases, ev, K, f = _poisson_system(n, model, order, support,
+                                         lambda x: 2 * np.pi ** 2 * ue(x))
+    d = skfem.solve(*skfem.condense(K, f, D=bases[0].get_dofs()), solver=SOLVER)
+    t1 = time.perf_counter()
+    e2, h2, _, _ = _poisson_errors(ev, d, ue, ge)
     return {"model": model, "n": n, "dofs": int(K.shape[0]),
             "l2": float(np.sqrt(e2 / 0.25)),
             "energy": float(np.sqrt(h2 / (np.pi ** 2 / 2))), "time_total": t1 - t0}
@@ -283,47 +297,43 @@ def _smooth_gradient(x):
                      2 * np.exp(x[0]) * np.cos(2 * x[1]) + 2 * x[0] * x[1]])
 
 
+def _boundary_facet_bases(m, bases):
+    """A facet basis per zone for the mesh boundary: MeshfreeFacetBasis on
+    meshfree zones, FacetBasis on the FE zone's boundary facets."""
+    out = []
+    bf = m.boundary_facets()
+    for b in bases:
+        if isinstance(b, MeshfreeBasis):
+            out.append(MeshfreeFacetBasis(b))
+        else:
+            zone = np.zeros(m.nelements, dtype=bool)
+            zone[b.tind] = True
+            out.append(skfem.FacetBasis(m, b.elem, facets=bf[zone[m.f2t[0, bf]]]))
+    return out
+
+
 def solve_poisson_smooth(n, model, order=1, support=2.0, bc="nitsche", beta=100.0):
     """-Laplace u = f on the unit square with u = exp(x) sin(2y) + x y^2 and
     its boundary values, imposed by ``bc="nitsche"`` (weakly, on every
     boundary facet: a MeshfreeFacetBasis on meshfree facets, a FacetBasis on
     FE facets) or ``bc="condense"`` (nodal values on the FE nodes); returns
     relative L2 and energy (H1 seminorm) errors."""
-    m = skfem.MeshQuad1.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
+    if bc not in ("nitsche", "condense"):
+        raise ValueError(f"bc={bc!r}; use 'nitsche' or 'condense'.")
     t0 = time.perf_counter()
-    bases, ev, mf = _make(m, model, order, support, False,
-                          lambda mid: (mid[0] > 0.25) & (mid[0] < 0.75))
-    K = skfem.asm(laplace, bases)
-    f = skfem.asm(skfem.LinearForm(
-        lambda v, w: (3 * np.exp(w.x[0]) * np.sin(2 * w.x[1]) - 2 * w.x[0]) * v), bases)
+    m, bases, ev, K, f = _poisson_system(
+        n, model, order, support,
+        lambda x: 3 * np.exp(x[0]) * np.sin(2 * x[1]) - 2 * x[0])
     if bc == "nitsche":
-        facet_bases = []
-        for b in bases:
-            if isinstance(b, MeshfreeBasis):
-                facet_bases.append(MeshfreeFacetBasis(b))
-            else:
-                bf = m.boundary_facets()
-                zone = np.zeros(m.nelements, dtype=bool)
-                zone[b.tind] = True
-                facet_bases.append(skfem.FacetBasis(m, b.elem, facets=bf[zone[m.f2t[0, bf]]]))
-        K = K + skfem.asm(nitsche_laplace(beta), facet_bases)
-        f = f + skfem.asm(nitsche_laplace_load(_smooth_exact, beta), facet_bases)
+        fbs = _boundary_facet_bases(m, bases)
+        K = K + skfem.asm(nitsche_laplace(beta), fbs)
+        f = f + skfem.asm(nitsche_laplace_load(_smooth_exact, beta), fbs)
         d = skfem.solve(K, f, solver=SOLVER)
-    elif bc == "condense":
+    else:
         d = skfem.solve(*skfem.condense(K, f, x=_smooth_exact(bases[0].doflocs),
                                         D=bases[0].get_dofs()), solver=SOLVER)
-    else:
-        raise ValueError(f"bc={bc!r}; use 'nitsche' or 'condense'.")
     t1 = time.perf_counter()
-    l2 = skfem.Functional(lambda w: (w["uh"] - _smooth_exact(w.x)) ** 2)
-    h1 = skfem.Functional(lambda w: dot(grad(w["uh"]) - _smooth_gradient(w.x),
-                                        grad(w["uh"]) - _smooth_gradient(w.x)))
-    n2 = skfem.Functional(lambda w: _smooth_exact(w.x) ** 2)
-    g2 = skfem.Functional(lambda w: dot(_smooth_gradient(w.x), _smooth_gradient(w.x)))
-    e2 = sum(l2.assemble(b, uh=b.interpolate(d)) for b in ev)
-    h2 = sum(h1.assemble(b, uh=b.interpolate(d)) for b in ev)
-    u2 = sum(n2.assemble(b) for b in ev)
-    du2 = sum(g2.assemble(b) for b in ev)
+    e2, h2, u2, du2 = _poisson_errors(ev, d, _smooth_exact, _smooth_gradient)
     return {"model": model, "n": n, "order": order, "support": support, "bc": bc,
             "dofs": int(K.shape[0]), "l2": float(np.sqrt(e2 / u2)),
             "energy": float(np.sqrt(h2 / du2)), "time_total": t1 - t0}

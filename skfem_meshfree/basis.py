@@ -65,6 +65,14 @@ def _check_mesh_element(mesh, elem):
                      "of each).")
 
 
+class Order2BoundaryWarning(UserWarning):
+    """n = 2 particle functions do not vanish on the boundary (see the README).
+
+    Silence it with ``warnings.simplefilter("ignore", Order2BoundaryWarning)``
+    once boundary terms go through :class:`~skfem_meshfree.MeshfreeFacetBasis`.
+    """
+
+
 class MeshfreeBasis(AbstractBasis):
     r"""Coupled FE / RKPM shape functions on a zone of a scikit-fem mesh.
 
@@ -120,13 +128,20 @@ class MeshfreeBasis(AbstractBasis):
         particle function vanish on the zone boundary (n = 1), so essential
         conditions go through :func:`skfem.condense` and tractions through a
         plain :class:`skfem.FacetBasis`; with ``"interface"`` use
-        :func:`~skfem_meshfree.condense_nodal`.
+        :func:`~skfem_meshfree.condense_nodal`.  With n = 2 (2D, 3D) particle
+        functions reach the boundary in either mode: assemble boundary terms on
+        a :class:`~skfem_meshfree.MeshfreeFacetBasis` and impose essential
+        conditions with :mod:`skfem_meshfree.nitsche` (an
+        :class:`Order2BoundaryWarning` says so).
     segment_points : {2, 1}
         Gauss points per straight side of a 2D smoothing cell (``"lbi"``,
-        ``"scni"``).  2 (METHOD.md) integrates the quadratics of n = 2 exactly;
-        1, the midpoint rule, is also linearly exact (patch tests and eq. 15
-        hold to round-off) and builds an LBI basis about 1.5x faster (the
-        README has the figures).  1D cells have points, 3D faces keep 2 x 2.
+        ``"scni"``).  Both rules integrate linear functions exactly, so patch
+        tests and eq. (15) hold to round-off with either, and both are stable.
+        2 (METHOD.md, the default) also integrates the quadratics of n = 2
+        exactly; 1, the midpoint rule, builds an LBI basis about 1.5x faster
+        with the same energy errors for n = 1 but up to 2x larger L2 errors on
+        graded meshes and 20-40% larger energy errors for n = 2 (README,
+        "Integration").  1D cells have points, 3D faces always get 2 x 2.
 
     Raises
     ------
@@ -192,6 +207,14 @@ class MeshfreeBasis(AbstractBasis):
                 "longer vanish on interface edges, so the field is discontinuous "
                 "across the FE/meshfree interface (paper, 'Comment').",
                 stacklevel=2)
+        if self.order > 1 and mesh.dim() > 1:
+            warnings.warn(
+                f"order={self.order}: particle functions do not vanish on the zone's "
+                "boundary, so values imposed on boundary nodes (condense, "
+                "condense_nodal) are not a consistent essential condition and a plain "
+                "skfem.FacetBasis misses part of a traction; use MeshfreeFacetBasis "
+                "and skfem_meshfree.nitsche (README, 'Essential boundary conditions').",
+                Order2BoundaryWarning, stacklevel=2)
 
         pts = integration_points(self, integration)
         self.X, self.W = pts.X, pts.W

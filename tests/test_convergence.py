@@ -2,7 +2,8 @@
 
 Rates are least-squares slopes against h over the last three of four
 refinements.  Measured: Poisson (8^2 ... 64^2 cells) L2 / energy rates: LBI
-2.01 / 2.27, SCNI 2.14 / 2.08, FE/LBI 2.10 / 1.13.  Timoshenko beam
+2.01 / 2.27, SCNI 2.14 / 2.08, FE/LBI 2.10 / 1.13 (with 1 point per sub-cell
+side, ``segment_points=1``: 2.04 / 2.33, 2.19 / 2.08, 2.13 / 1.13).  Timoshenko beam
 (64 x 16 ... 512 x 128 cells) and plate with a hole in the slow tests; the
 README has the figures.
 """
@@ -31,8 +32,8 @@ def test_poisson_rates(model):
 
 @pytest.mark.parametrize("model", ["RK LBI", "RK LBI 1-point sides"])
 def test_beam_tip_deflection_lbi_49x13(model):
-    """Measured: -0.0089133, 0.15% from the exact -0.0089000 (2 points per
-    side; 1 point: see the README)."""
+    """Measured: -0.0089133, 0.15% from the exact -0.0089000 (1 point per
+    sub-cell side: -0.0089137)."""
     beam = P.Beam()
     r = P.solve_elastic(beam, beam.mesh(48, 12), model)
     assert abs(r["tip"] / beam.TIP - 1) < 0.005
@@ -51,7 +52,8 @@ def test_order2_lbi_rates_and_accuracy():
 
     Measured L2: n = 2 2.99e-2, 4.20e-3, 6.91e-4, 1.33e-4 (rate 2.49) against
     n = 1 6.96e-3, 1.63e-3, 4.02e-4, 1.00e-4 (rate 2.01): n = 2 is *not* more
-    accurate here, for two reasons that the next test removes: with n = 2 the
+    accurate here (4.3x to 1.3x worse, closing), for two reasons that the next
+    test removes: with n = 2 the
     particle functions do not vanish on the boundary, so values on the FE
     nodes alone are not a consistent boundary condition (test_facet.py), and
     n = 1, c = 2 is superconvergent on this symmetric solution (energy rate
@@ -63,8 +65,8 @@ def test_order2_lbi_rates_and_accuracy():
     l1, l2 = [a["l2"] for a in r1], [b["l2"] for b in r2]
     assert P.rate(H, l2) > P.rate(H, l1) + 0.3
     ratio = np.array(l2) / np.array(l1)
-    assert np.all(np.diff(ratio) < 0)  # the gap closes with refinement
-    assert ratio[-1] < 1.5
+    assert np.all(ratio > 1.0)  # n = 2 is worse here, at every level
+    assert np.all(np.diff(ratio) < 0)  # but the gap closes with refinement
 
 
 def test_order2_lbi_beats_order1_with_nitsche():

@@ -152,6 +152,12 @@ def test_nitsche_linear_patch_is_exact(kind, order, c, scheme):
     assert nitsche_poisson_patch(kind, order, c, scheme) < 1e-12
 
 
+def test_nitsche_linear_patch_hexahedra():
+    """n = 1, boundary="fe": Psi = 0 on the boundary, the FE facet terms are
+    exact with the default Gauss facet rule (measured 1.6e-15)."""
+    assert nitsche_poisson_patch("hex", 1, 2.0, "lbi", n=4) < 1e-12
+
+
 @pytest.mark.parametrize("scheme", ["lbi", "scni"])
 def test_nitsche_makes_boundary_interface_linearly_exact(scheme):
     """condense_nodal: 8e-4 to 6e-3 (test_integration); Nitsche: exact."""
@@ -218,3 +224,15 @@ def test_order2_flux_needs_the_meshfree_trace():
         errs.append(np.abs(mf.nodal_values(d) - g(m.p)).max() / np.abs(g(m.p)).max())
     assert errs[0] < 1e-12
     assert errs[1] > 1e-3
+
+
+def test_order2_warns_about_the_boundary_in_2d_not_in_1d():
+    import warnings
+
+    from skfem_meshfree import Order2BoundaryWarning
+    with pytest.warns(Order2BoundaryWarning, match="MeshfreeFacetBasis"):
+        basis("quad", 2, 3.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Order2BoundaryWarning)
+        basis("quad", 1, 2.0)
+        basis("line", 2, 3.2, n=12)  # a boundary point is an FE node: Psi = 0 there

@@ -88,7 +88,8 @@ def test_first_integration_constraint(kind, segment_points, scheme, boundary):
     assert (np.abs(tg[:, nodes]).max(axis=0) / bg[nodes]).max() > 1e-6  # Gauss violates
 
 
-def coupled(scheme, boundary, support, kind="quad", vector=True, n=10, segment_points=2):
+def coupled(scheme, boundary, support, kind="quad", vector=True, n=10,
+            segment_points=2):
     m = with_zones(make_mesh(kind, n, 0.2, 11))
     e = skfem.ElementQuad1() if kind == "quad" else skfem.ElementTriP1()
     if vector:

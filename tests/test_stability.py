@@ -41,7 +41,8 @@ def test_lbi_is_stable_11(order, c):
 
 
 @pytest.mark.parametrize("order, c", stab.CASES)
-def test_lbi_with_midpoint_segment_rule_is_stable_11(order, c):
+def test_lbi_with_midpoint_side_rule_is_stable_11(order, c):
+    """segment_points=1: measured lowest ten within 3.3% of the reference."""
     check_lbi(11, order, c, segment_points=1)
 
 

@@ -4,8 +4,8 @@ Each background element is cut through its centre into sub-cells, one per
 point of its low-order Gauss rule (line 2, triangle 3, quadrilateral 4,
 tetrahedron 4, hexahedron 8 points; :mod:`.smoothing`).  An integration point's value is the
 shape function at that Gauss point, its weight the sub-cell's measure and its
-gradient the smoothed gradient over the sub-cell's boundary (2 Gauss points
-per segment, 2 x 2 per face).  The points coincide with a Q1 FE zone's Gauss
+gradient the smoothed gradient over the sub-cell's boundary (1 or 2 Gauss
+points per side, ``segment_points``; 2 x 2 per face).  The points coincide with a Q1 FE zone's Gauss
 points, so stresses and internal variables live on the same points on both
 sides of an interface.
 """

@@ -56,7 +56,7 @@ def segment_rule(npoints):
         return SEGMENT_RULES[int(npoints)]
     except (KeyError, TypeError, ValueError):
         raise ValueError(f"segment_points={npoints!r}; use 2 (the 2-point Gauss "
-                         "rule, METHOD.md) or 1 (the midpoint rule: also linearly "
+                         "rule, METHOD.md), 1 (the midpoint rule: also linearly "
                          "exact, about 40% fewer shape function evaluations).") from None
 
 
