@@ -290,6 +290,16 @@ class MeshfreeBasis(AbstractBasis):
             fphi, fdphi, self.order, self.kind, self.spherical, gradient)
         return pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid
 
+    def _checked_solution(self, x, cells, local, gradient):
+        """:meth:`_moment_solution` at the basis' support, refusing points where
+        eq. (2) cannot be met (:class:`InconsistentMomentError`)."""
+        out = self._moment_solution(x, cells, local, self.support, gradient)
+        pptr, fptr, resid = out[0], out[4], out[-1]
+        bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
+        if len(bad):
+            self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
+        return out
+
     def _evaluate(self, x, cells, local, gradient=True):
         """All nonzero shape functions at points ``x`` (npts, dim) lying in
         ``cells`` at local coordinates ``local`` (dim, npts).
@@ -298,11 +308,8 @@ class MeshfreeBasis(AbstractBasis):
         ``(nentries, dim)``; particles first, then the FE nodes of the cell.
         Raises :class:`InconsistentMomentError` where eq. (2) cannot be met.
         """
-        pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid = self._moment_solution(
-            x, cells, local, self.support, gradient)
-        bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
-        if len(bad):
-            self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
+        pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, _ = self._checked_solution(
+            x, cells, local, gradient)
         if not gradient:  # zero-width gradients: nothing to copy
             dpsi, fdphi = dpsi[:, :0], fdphi[:, :0]
         return merge_by_point(pptr, self.particles[pnbr], psi, dpsi, fptr, fnod, fphi,
@@ -315,14 +322,13 @@ class MeshfreeBasis(AbstractBasis):
         lb = (sm.local if sm.local is not None
               else self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0])
         npts = len(x)
-        ptr, nodes, val, _ = self._evaluate(
-            np.vstack([x, sm.xb]), np.concatenate([cells, sm.cells]),
-            np.hstack([local, lb]), gradient=False)
-        vptr, bptr = ptr[:npts + 1], ptr[npts:] - ptr[npts]
-        b0 = ptr[npts]
-        return smoothed_gradients(vptr, nodes[:b0], val[:b0], bptr, nodes[b0:],
-                                  val[b0:], sm.ptr, sm.idx, np.ascontiguousarray(sm.nw),
-                                  vol, self.mesh.nvertices)
+        xa = np.vstack([x, sm.xb])
+        ca = np.concatenate([cells, sm.cells])
+        pptr, pnbr, psi, _, fptr, fnod, fphi, _, _ = self._checked_solution(
+            xa, ca, np.hstack([local, lb]), False)
+        return smoothed_gradients(npts, pptr, pnbr, self.particles, psi, fptr, fnod, fphi,
+                                  sm.ptr, sm.idx, np.ascontiguousarray(sm.nw), vol,
+                                  self.mesh.nvertices)
 
     def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad):
         g = bad[0]

@@ -159,7 +159,10 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     npart = len(xp)
     if npart == 0 or npts == 0:
         return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    ucells, cell_slot = np.unique(cells, return_inverse=True)
+    present = np.zeros(mesh.nelements, dtype=bool)  # distinct cells without sorting
+    present[cells] = True
+    ucells = np.flatnonzero(present)
+    cell_slot = (np.cumsum(present) - 1)[cells]
     pv = mesh.p[:, mesh.t[:, ucells]]  # (dim, nv, nc)
     lo, hi = pv.min(axis=1), pv.max(axis=1)
     centre = 0.5 * (lo + hi)

@@ -331,6 +331,96 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                 dpsi[p0 + q, d] += v * w
 
 
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _spline_value(z, kind):
+    """Value of the 1D B-spline window (:func:`~.kernels.spline`) only."""
+    if kind == 0:
+        if z <= 0.5:
+            return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
+        if z < 1.0:
+            t = 1.0 - z
+            return 4.0 / 3.0 * t * t * t
+        return 0.0
+    t = 1.5 * z
+    if t <= 0.5:
+        return 0.75 - t * t
+    if t < 1.5:
+        return 0.5 * (1.5 - t) ** 2
+    return 0.0
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol,
+                      psi, rank, resid):
+    """Eq. (4), values only, 2D, n = 1, box window: :func:`_coupled_kernel`
+    with the monomials (1, s_x, s_y) and the window written out (the
+    smoothed schemes evaluate most of their points this way)."""
+    npts = x.shape[0]
+    maxn = 0
+    for g in range(npts):
+        if ptr[g + 1] - ptr[g] > maxn:
+            maxn = ptr[g + 1] - ptr[g]
+    Wv = np.empty(maxn)
+    Sx = np.empty(maxn)
+    Sy = np.empty(maxn)
+    M = np.empty((3, 3))
+    L = np.empty((3, 3))
+    piv = np.empty(3, dtype=np.int64)
+    b = np.empty(3)
+    c = np.empty(3)
+    tmp = np.empty(3)
+    for g in range(npts):
+        inv = 1.0 / scale[g]
+        p0 = ptr[g]
+        n = ptr[g + 1] - p0
+        x0 = x[g, 0]
+        x1 = x[g, 1]
+        m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+        for q in range(n):
+            I = nbr[p0 + q]
+            d0 = x0 - xp[I, 0]
+            d1 = x1 - xp[I, 1]
+            ia = 1.0 / ap[I]
+            w = _spline_value(abs(d0) * ia, kind) * _spline_value(abs(d1) * ia, kind)
+            s0 = d0 * inv
+            s1 = d1 * inv
+            Wv[q] = w
+            Sx[q] = s0
+            Sy[q] = s1
+            m00 += w
+            m01 += w * s0
+            m02 += w * s1
+            m11 += w * s0 * s0
+            m12 += w * s0 * s1
+            m22 += w * s1 * s1
+        M[0, 0] = m00
+        M[0, 1] = M[1, 0] = m01
+        M[0, 2] = M[2, 0] = m02
+        M[1, 1] = m11
+        M[1, 2] = M[2, 1] = m12
+        M[2, 2] = m22
+        b[0] = 1.0
+        b[1] = 0.0
+        b[2] = 0.0
+        for q in range(fptr[g], fptr[g + 1]):
+            J = fnod[q]
+            b[0] -= phi[q]
+            b[1] -= phi[q] * (x0 - xf[J, 0]) * inv
+            b[2] -= phi[q] * (x1 - xf[J, 1]) * inv
+        rk = _pivoted_cholesky(M, L, piv, tol)
+        rank[g] = rk
+        _solve_basic(L, piv, rk, b, c, tmp)
+        res = 0.0
+        for i in range(3):
+            v = M[i, 0] * c[0] + M[i, 1] * c[1] + M[i, 2] * c[2] - b[i]
+            if abs(v) > res:
+                res = abs(v)
+        resid[g] = res
+        c0, c1, c2 = c[0], c[1], c[2]
+        for q in range(n):
+            psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q]) * Wv[q]
+
+
 def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
                             dphi, order, kind=0, spherical=False,
                             gradient=True, tol=PIVOT_TOL):
@@ -382,6 +472,18 @@ def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
     dpsi = np.zeros((npairs, dim))
     rank = np.empty(x.shape[0], dtype=np.int64)
     resid = np.empty(x.shape[0])
+    if not gradient and dim == 2 and order == 1 and not spherical:
+        _values_2d_linear(x, np.ascontiguousarray(scale, dtype=np.float64),
+                          np.ascontiguousarray(ptr, dtype=np.int64),
+                          np.ascontiguousarray(nbr, dtype=np.int64),
+                          np.ascontiguousarray(xp, dtype=np.float64),
+                          np.ascontiguousarray(ap, dtype=np.float64),
+                          np.ascontiguousarray(fptr, dtype=np.int64),
+                          np.ascontiguousarray(fnod, dtype=np.int64),
+                          np.ascontiguousarray(xf, dtype=np.float64).reshape(-1, dim),
+                          np.ascontiguousarray(phi, dtype=np.float64), int(kind),
+                          float(tol), psi, rank, resid)
+        return psi, dpsi, rank, resid
     _coupled_kernel(x, np.ascontiguousarray(scale, dtype=np.float64),
                     np.ascontiguousarray(ptr, dtype=np.int64),
                     np.ascontiguousarray(nbr, dtype=np.int64),

@@ -55,3 +55,31 @@ def test_one_particle_next_to_fe_node_gives_x_over_h():
     assert np.all(rank == 1) and res.max() < 1e-14
     assert np.allclose(psi, x[:, 0] / h, rtol=1e-12)
     assert np.allclose(dpsi[:, 0], 1.0 / h, rtol=1e-10)
+
+
+def test_2d_linear_values_path_equals_the_general_kernel():
+    """The value-only 2D n = 1 kernel (used for smoothing points) against the
+    general kernel, with FE nodes in view (corrected right-hand side), for both
+    B-splines; and at points on FE edges, where the moment system is rank
+    deficient but consistent."""
+    import skfem
+
+    from skfem_meshfree import MeshfreeBasis
+
+    g = np.linspace(0.0, 1.0, 9)
+    m = skfem.MeshQuad1.init_tensor(g, g)
+    rng = np.random.default_rng(3)
+    for kernel in ("cubic", "quadratic"):
+        mf = MeshfreeBasis(m, skfem.ElementQuad1(), order=1, support=2.0, kernel=kernel)
+        inside = rng.uniform(0, 1, (2, 300))
+        edge = np.vstack([rng.uniform(0, 1, 50), np.zeros(50)])  # on the FE boundary
+        x = np.hstack([inside, edge])
+        cells, local = mf.locate(x)
+        val = mf._evaluate(x.T, cells, local, gradient=False)
+        ref = mf._evaluate(x.T, cells, local, gradient=True)
+        assert np.array_equal(val[0], ref[0]) and np.array_equal(val[1], ref[1])
+        assert np.abs(val[2] - ref[2]).max() < 1e-13
+        # and it reproduces linear fields, particles and FE nodes together
+        u = 1.0 + 2.0 * m.p[0] - 3.0 * m.p[1]
+        uh = np.add.reduceat(val[2] * u[val[1]], val[0][:-1])
+        assert np.abs(uh - (1.0 + 2.0 * x[0] - 3.0 * x[1])).max() < 1e-12

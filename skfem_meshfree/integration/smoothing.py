@@ -114,11 +114,15 @@ def _unique_rows(keys):
 
 def _finish(elem, local, node, fid, fsign, xb_all, nw_all, owner_all, first, nfaces_per,
             lb_all=None):
-    """Keep the first occurrence of every sub-face; volumes from the boundary."""
-    lb = None if lb_all is None else lb_all[first]
-    xb = xb_all[first]
-    nw = nw_all[first]
-    owner = owner_all[first]
+    """Keep the first occurrence of every sub-face (``first``; None: the arrays
+    hold one row per sub-face already); volumes from the boundary."""
+    if first is None:  # already one row per distinct sub-face
+        lb, xb, nw, owner = lb_all, xb_all, nw_all, owner_all
+    else:
+        lb = None if lb_all is None else lb_all[first]
+        xb = xb_all[first]
+        nw = nw_all[first]
+        owner = owner_all[first]
     npieces = len(elem)
     face_ptr = np.arange(npieces + 1) * nfaces_per
     dim = xb.shape[-1]
@@ -181,53 +185,56 @@ def pieces_2d(mesh, tind, segment_points=2):
     p = mesh.p
     t = mesh.t[:, tind]
     nv, ne = t.shape
-    center = p[:, t].mean(axis=1)  # (2, ne): centroid; bilinear centre for quads
+    nf = 4
+    center = p[:, t].mean(axis=1).T  # (ne, 2): centroid; bilinear centre for quads
     ref = mesh.init_refdom().p  # (2, nv): reference vertices
     rc = ref.mean(axis=1)
-    keys, xbs, nws, signs, owners, refs = [], [], [], [], [], []
+    # the sides of piece (e, k), in order: halves of edges (k, k+1) and (k-1, k)
+    # at vertex k, then the internal sides from those edge midpoints to the centre
+    A = np.empty((ne, nv, nf, 2))
+    B = np.empty((ne, nv, nf, 2))
+    RA = np.empty((nv, nf, 2))
+    RB = np.empty((nv, nf, 2))
+    pc = np.empty((ne, nv, 2))
+    keys = []
     for k in range(nv):
         v, vn, vp = t[k], t[(k + 1) % nv], t[(k - 1) % nv]
-        mn, mp = _midpoint(p, v, vn), _midpoint(p, v, vp)
-        pc = (p[:, v] + mn + center + mp) / 4  # inside the piece
-        rk, rn, rp = ref[:, k], 0.5 * (ref[:, k] + ref[:, (k + 1) % nv]), \
-            0.5 * (ref[:, k] + ref[:, (k - 1) % nv])
-        segs = [
-            (np.c_[np.zeros(ne, int), v, vn], p[:, v], mn, rk, rn),
-            (np.c_[np.zeros(ne, int), v, vp], p[:, v], mp, rk, rp),
-            (np.c_[np.ones(ne, int), tind, np.full(ne, k)], mn, center, rn, rc),
-            (np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)], mp, center, rp, rc),
-        ]
-        # (straight lines of the reference element map to the physical
-        # segments linearly in the parameter, for triangles and bilinear quads)
-        for key, A, B, RA, RB in segs:
-            refs.append(np.broadcast_to(RA[None, None] + G[None, :, None]
-                                        * (RB - RA)[None, None], (ne, len(G), 2)))
-            x, nw = _segment(A, B, G)
-            mid = 0.5 * (A + B)
-            out = np.einsum("dn,dn->n", mid - pc, np.array([B[1] - A[1], A[0] - B[0]]))
-            keys.append(key)
-            xbs.append(x)
-            nws.append(nw)
-            signs.append(np.where(out > 0, 1.0, -1.0))
-            owners.append(tind)
-    nf = 4
-    # arrange piece by piece: piece index e * nv + k, faces in order
-    K = np.stack(keys).reshape(nv, nf, ne, 3).transpose(2, 0, 1, 3).reshape(-1, 3)
-    nqb = len(G)
-    X = np.stack(xbs).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
-    N = np.stack(nws).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
-    S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
-    O = np.stack(owners).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
-    R = np.stack(refs).reshape(nv, nf, ne, nqb, 2).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 2)
+        pv = p[:, v].T
+        mn, mp = _midpoint(p, v, vn).T, _midpoint(p, v, vp).T
+        pc[:, k] = (pv + mn + center + mp) / 4  # inside the piece
+        rn, rp = 0.5 * (ref[:, k] + ref[:, (k + 1) % nv]), 0.5 * (ref[:, k] + ref[:, (k - 1) % nv])
+        A[:, k, 0], B[:, k, 0], RA[k, 0], RB[k, 0] = pv, mn, ref[:, k], rn
+        A[:, k, 1], B[:, k, 1], RA[k, 1], RB[k, 1] = pv, mp, ref[:, k], rp
+        A[:, k, 2], B[:, k, 2], RA[k, 2], RB[k, 2] = mn, center, rn, rc
+        A[:, k, 3], B[:, k, 3], RA[k, 3], RB[k, 3] = mp, center, rp, rc
+        keys += [np.c_[np.zeros(ne, int), v, vn], np.c_[np.zeros(ne, int), v, vp],
+                 np.c_[np.ones(ne, int), tind, np.full(ne, k)],
+                 np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)]]
+    # outward sign of each side for its piece
+    d = B - A
+    out = (((A + B) / 2 - pc[:, :, None]) * np.stack([d[..., 1], -d[..., 0]], -1)).sum(-1)
+    S = np.where(out > 0, 1.0, -1.0).ravel()
     ik = _edge_keys_2d(mesh, tind)
     if ik is None:
+        K = np.stack(keys).reshape(nv, nf, ne, 3).transpose(2, 0, 1, 3).reshape(-1, 3)
         first, inv = _unique_rows(K)
     else:
         first, inv = _dedup_keys(ik.reshape(nv, nf, ne).transpose(2, 0, 1).ravel())
+    # quadrature of the distinct sides only (straight lines of the reference
+    # element map to the physical sides linearly in the parameter, for
+    # triangles and bilinear quads, so the reference points follow the same rule)
+    Au, du = A.reshape(-1, 2)[first], d.reshape(-1, 2)[first]
+    X = Au[:, None, :] + G[None, :, None] * du[:, None, :]
+    N = np.broadcast_to((np.stack([du[:, 1], -du[:, 0]], -1) / len(G))[:, None, :],
+                        X.shape).copy()
+    loc = first % (nv * nf)
+    RAu, RBu = RA.reshape(-1, 2)[loc], RB.reshape(-1, 2)[loc]
+    R = RAu[:, None, :] + G[None, :, None] * (RBu - RAu)[:, None, :]
+    O = np.repeat(tind, nv * nf)[first]
     elem = np.repeat(tind, nv)
     local = np.tile(np.arange(nv), ne)
     node = t.T.ravel()
-    return _finish(elem, local, node, inv, S, X, N, O, first, nf, R)
+    return _finish(elem, local, node, inv, S, X, N, O, None, nf, R)
 
 
 def _dedup_keys(keys):
@@ -416,32 +423,34 @@ def zone_pieces(mesh, tind, segment_points=2):
 
 
 @numba.njit(cache=True)
-def smoothed_gradients(vptr, vnodes, vval, bptr, bnodes, bval, sptr, sidx, snw, vol,
-                       nnodes):
+def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr, sidx,
+                       snw, vol, nnodes):
     """Values at the points and gradients smoothed over their cells.
 
-    ``v*``: functions at the value points (CSR by point); ``b*``: functions at
-    the boundary points; ``s*``: boundary entries of each point's cell.  The
-    gradient of node J at point g is ``sum_e Psi_J(xb_e) nw_e / vol_g``.
-    Returns the merged CSR table ``(ptr, nodes, val, grad)``.
+    The shape functions come as two CSR tables over ``npts`` value points
+    followed by the boundary points: particle entries (``pidx`` indexes
+    ``particles``, the global nodes) and FE-node entries (``fnodes`` global).
+    ``s*``: boundary entries of each value point's cell (``sidx`` numbers the
+    boundary points from 0).  The gradient of node J at point g is
+    ``sum_e Psi_J(xb_e) nw_e / vol_g``.  Returns the merged CSR table
+    ``(ptr, nodes, val, grad)`` of the value points.
     """
-    npts = len(vptr) - 1
     dim = snw.shape[1]
     slot = np.full(nnodes, -1, dtype=np.int64)
     buf = np.empty(nnodes, dtype=np.int64)
     ptr = np.zeros(npts + 1, dtype=np.int64)
-    for g in range(npts):
+    for g in range(npts):  # pass 1: how many distinct nodes each point sees
         c = 0
-        for p in range(vptr[g], vptr[g + 1]):
-            n = vnodes[p]
-            if slot[n] < 0:
-                slot[n] = c
-                buf[c] = n
-                c += 1
-        for e in range(sptr[g], sptr[g + 1]):
-            b = sidx[e]
-            for p in range(bptr[b], bptr[b + 1]):
-                n = bnodes[p]
+        for e in range(sptr[g] - 1, sptr[g + 1]):
+            r = g if e < sptr[g] else npts + sidx[e]
+            for p in range(pptr[r], pptr[r + 1]):
+                n = particles[pidx[p]]
+                if slot[n] < 0:
+                    slot[n] = c
+                    buf[c] = n
+                    c += 1
+            for p in range(fptr[r], fptr[r + 1]):
+                n = fnodes[p]
                 if slot[n] < 0:
                     slot[n] = c
                     buf[c] = n
@@ -452,30 +461,38 @@ def smoothed_gradients(vptr, vnodes, vval, bptr, bnodes, bval, sptr, sidx, snw, 
     nodes = np.empty(ptr[npts], dtype=np.int64)
     val = np.zeros(ptr[npts])
     grad = np.zeros((ptr[npts], dim))
-    for g in range(npts):
-        c = 0
+    for g in range(npts):  # pass 2: the nodes in pass-1 order, values, sums
         base = ptr[g]
-        for p in range(vptr[g], vptr[g + 1]):
-            n = vnodes[p]
-            if slot[n] < 0:
-                slot[n] = c
-                buf[c] = n
-                nodes[base + c] = n
-                c += 1
-            val[base + slot[n]] += vval[p]
-        inv = 1.0 / vol[g]
-        for e in range(sptr[g], sptr[g + 1]):
-            b = sidx[e]
-            for p in range(bptr[b], bptr[b + 1]):
-                n = bnodes[p]
+        c = 0
+        for e in range(sptr[g] - 1, sptr[g + 1]):
+            r = g if e < sptr[g] else npts + sidx[e]
+            for p in range(pptr[r], pptr[r + 1]):
+                n = particles[pidx[p]]
                 if slot[n] < 0:
                     slot[n] = c
-                    buf[c] = n
                     nodes[base + c] = n
                     c += 1
-                k = base + slot[n]
+            for p in range(fptr[r], fptr[r + 1]):
+                n = fnodes[p]
+                if slot[n] < 0:
+                    slot[n] = c
+                    nodes[base + c] = n
+                    c += 1
+        for p in range(pptr[g], pptr[g + 1]):
+            val[base + slot[particles[pidx[p]]]] += pval[p]
+        for p in range(fptr[g], fptr[g + 1]):
+            val[base + slot[fnodes[p]]] += fval[p]
+        inv = 1.0 / vol[g]
+        for e in range(sptr[g], sptr[g + 1]):
+            r = npts + sidx[e]
+            for p in range(pptr[r], pptr[r + 1]):
+                q = base + slot[particles[pidx[p]]]
                 for d in range(dim):
-                    grad[k, d] += bval[p] * snw[e, d] * inv
+                    grad[q, d] += pval[p] * snw[e, d] * inv
+            for p in range(fptr[r], fptr[r + 1]):
+                q = base + slot[fnodes[p]]
+                for d in range(dim):
+                    grad[q, d] += fval[p] * snw[e, d] * inv
         for i in range(c):
-            slot[buf[i]] = -1
+            slot[nodes[base + i]] = -1
     return ptr, nodes, val, grad
