@@ -7,7 +7,8 @@ compare the ratios, which come from the same process.
 
 1. Shape-function evaluation, 2D, values and gradients, on the numba kernel
    alone (neighbour lists prepared), after JIT warm-up: point-neighbour pairs
-   per second on one core, n = 1 (c = 2) and n = 2 (c = 3).
+   per second on one core, n = 1 (c = 2) and n = 2 (c = 3); and values only,
+   n = 1 (the points of the smoothed schemes' cell sides).
 2. Pure meshfree on n x n quads, ``ElementVector(ElementQuad1())``, linear
    elasticity, Gauss integration on the FE basis' points (3 x 3): basis
    construction and ``asm`` time, stored nonzeros, time per nonzero, and the
@@ -37,8 +38,9 @@ from skfem_meshfree.rk import coupled_shape_functions
 HERE = Path(__file__).parent
 
 
-def throughput(order, support, n=100, reps=3):
-    """Pairs per second of the coupled RK kernel (values + gradients)."""
+def throughput(order, support, n=100, reps=3, gradient=True):
+    """Pairs per second of the coupled RK kernel (values + gradients, or
+    values only)."""
     g = np.linspace(0, 1, n + 1)
     X, Y = np.meshgrid(g, g)
     xp = np.c_[X.ravel(), Y.ravel()]
@@ -53,13 +55,13 @@ def throughput(order, support, n=100, reps=3):
     args = (x, scale, ptr, nbr, xp, ap, fptr, z, np.zeros((1, 2)), np.zeros(0),
             np.zeros((0, 2)), order)
     coupled_shape_functions(x[:10], scale[:10], ptr[:11], nbr[:ptr[10]], xp, ap,
-                            fptr[:11], *args[7:])  # JIT warm-up
+                            fptr[:11], *args[7:], gradient=gradient)  # JIT warm-up
     best = np.inf
     for _ in range(reps):
         t = time.perf_counter()
-        coupled_shape_functions(*args)
+        coupled_shape_functions(*args, gradient=gradient)
         best = min(best, time.perf_counter() - t)
-    return {"order": order, "support": support, "points": len(x),
+    return {"order": order, "support": support, "gradient": gradient, "points": len(x),
             "pairs": int(len(nbr)), "seconds": best,
             "pairs_per_second": len(nbr) / best}
 
@@ -157,10 +159,12 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=200, help="quads per side")
     ap.add_argument("--out", default=str(HERE / "results" / "core.json"))
     args = ap.parse_args(argv)
-    res = {"throughput": [throughput(1, 2.0), throughput(2, 3.0)],
+    res = {"throughput": [throughput(1, 2.0), throughput(2, 3.0),
+                          throughput(1, 2.0, gradient=False)],
            "assembly": assembly(args.n), "jit": jit_cost()}
     for t in res["throughput"]:
-        print(f"shape functions n={t['order']} c={t['support']}: "
+        what = "shape functions" if t["gradient"] else "values only"
+        print(f"{what} n={t['order']} c={t['support']}: "
               f"{t['pairs_per_second']:.3g} pairs/s ({t['pairs']} pairs, "
               f"{t['seconds']:.3f} s)")
     a = res["assembly"]

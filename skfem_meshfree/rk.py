@@ -210,10 +210,7 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
     """
     npts, dim = x.shape
     m = exps.shape[0]
-    maxn = 0
-    for g in range(npts):
-        if ptr[g + 1] - ptr[g] > maxn:
-            maxn = ptr[g + 1] - ptr[g]
+    maxn = np.max(np.diff(ptr)) if npts else 0
     Wv = np.empty(maxn)
     GW = np.empty((maxn, dim))
     HH = np.empty((maxn, m))
@@ -356,10 +353,7 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
     with the monomials (1, s_x, s_y) and the window written out (the
     smoothed schemes evaluate most of their points this way)."""
     npts = x.shape[0]
-    maxn = 0
-    for g in range(npts):
-        if ptr[g + 1] - ptr[g] > maxn:
-            maxn = ptr[g + 1] - ptr[g]
+    maxn = np.max(np.diff(ptr)) if npts else 0
     Wv = np.empty(maxn)
     Sx = np.empty(maxn)
     Sy = np.empty(maxn)
@@ -472,18 +466,20 @@ def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
     dpsi = np.zeros((npairs, dim))
     rank = np.empty(x.shape[0], dtype=np.int64)
     resid = np.empty(x.shape[0])
+    f8, i8 = np.float64, np.int64
+    common = (x, np.ascontiguousarray(scale, dtype=f8), np.ascontiguousarray(ptr, dtype=i8),
+              np.ascontiguousarray(nbr, dtype=i8), np.ascontiguousarray(xp, dtype=f8),
+              np.ascontiguousarray(ap, dtype=f8), np.ascontiguousarray(fptr, dtype=i8),
+              np.ascontiguousarray(fnod, dtype=i8),
+              np.ascontiguousarray(xf, dtype=f8).reshape(-1, dim),
+              np.ascontiguousarray(phi, dtype=f8))
     if not gradient and dim == 2 and order == 1 and not spherical:
-        _values_2d_linear(x, np.ascontiguousarray(scale, dtype=np.float64),
-                          np.ascontiguousarray(ptr, dtype=np.int64),
-                          np.ascontiguousarray(nbr, dtype=np.int64),
-                          np.ascontiguousarray(xp, dtype=np.float64),
-                          np.ascontiguousarray(ap, dtype=np.float64),
-                          np.ascontiguousarray(fptr, dtype=np.int64),
-                          np.ascontiguousarray(fnod, dtype=np.int64),
-                          np.ascontiguousarray(xf, dtype=np.float64).reshape(-1, dim),
-                          np.ascontiguousarray(phi, dtype=np.float64), int(kind),
-                          float(tol), psi, rank, resid)
-        return psi, dpsi, rank, resid
+        _values_2d_linear(*common, int(kind), float(tol), psi, rank, resid)
+    else:
+        _coupled_kernel(*common, np.ascontiguousarray(dphi, dtype=f8).reshape(-1, dim),
+                        exps, int(kind), bool(spherical), bool(gradient), float(tol),
+                        psi, dpsi, rank, resid)
+    return psi, dpsi, rank, resid
     _coupled_kernel(x, np.ascontiguousarray(scale, dtype=np.float64),
                     np.ascontiguousarray(ptr, dtype=np.int64),
                     np.ascontiguousarray(nbr, dtype=np.int64),

@@ -122,7 +122,7 @@ def test_facet_fast_and_generic_assembly_agree(vector):
 
 
 def nitsche_poisson_patch(kind, order, c, integration, quadratic=False, bc="nitsche",
-                          **kw):
+                          beta=100.0, **kw):
     m, mf = basis(kind, order, c, integration, **kw)
     if quadratic:
         def g(x):
@@ -136,8 +136,8 @@ def nitsche_poisson_patch(kind, order, c, integration, quadratic=False, bc="nits
     f = skfem.asm(skfem.LinearForm(lambda v, w: source * v), mf)
     if bc == "nitsche":
         fb = MeshfreeFacetBasis(mf)
-        K = K + skfem.asm(nitsche_laplace(), fb)
-        f = f + skfem.asm(nitsche_laplace_load(g), fb)
+        K = K + skfem.asm(nitsche_laplace(beta), fb)
+        f = f + skfem.asm(nitsche_laplace_load(g, beta), fb)
         d = skfem.solve(K, f)
     else:
         d = skfem.solve(*skfem.condense(K, f, x=g(m.p), D=mf.get_dofs()))
@@ -150,6 +150,11 @@ def nitsche_poisson_patch(kind, order, c, integration, quadratic=False, bc="nits
 @pytest.mark.parametrize("scheme", ["lbi", "scni"])
 def test_nitsche_linear_patch_is_exact(kind, order, c, scheme):
     assert nitsche_poisson_patch(kind, order, c, scheme) < 1e-12
+
+
+@pytest.mark.parametrize("beta", [10.0, 1000.0])
+def test_nitsche_linear_patch_is_exact_for_other_penalties(beta):
+    assert nitsche_poisson_patch("quad", 2, 3.2, "lbi", beta=beta) < 1e-12
 
 
 def test_nitsche_linear_patch_hexahedra():

@@ -423,6 +423,29 @@ def zone_pieces(mesh, tind, segment_points=2):
 
 
 @numba.njit(cache=True)
+def _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot, out, base):
+    """Distinct nodes seen by value point g and its cell's boundary points, in
+    order of appearance: written to ``out[base:]``, numbered in ``slot``;
+    returns their count."""
+    c = 0
+    for e in range(sptr[g] - 1, sptr[g + 1]):  # e = sptr[g] - 1: the point itself
+        r = g if e < sptr[g] else npts + sidx[e]
+        for p in range(pptr[r], pptr[r + 1]):
+            n = particles[pidx[p]]
+            if slot[n] < 0:
+                slot[n] = c
+                out[base + c] = n
+                c += 1
+        for p in range(fptr[r], fptr[r + 1]):
+            n = fnodes[p]
+            if slot[n] < 0:
+                slot[n] = c
+                out[base + c] = n
+                c += 1
+    return c
+
+
+@numba.njit(cache=True)
 def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr, sidx,
                        snw, vol, nnodes):
     """Values at the points and gradients smoothed over their cells.
@@ -440,44 +463,18 @@ def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sp
     buf = np.empty(nnodes, dtype=np.int64)
     ptr = np.zeros(npts + 1, dtype=np.int64)
     for g in range(npts):  # pass 1: how many distinct nodes each point sees
-        c = 0
-        for e in range(sptr[g] - 1, sptr[g + 1]):
-            r = g if e < sptr[g] else npts + sidx[e]
-            for p in range(pptr[r], pptr[r + 1]):
-                n = particles[pidx[p]]
-                if slot[n] < 0:
-                    slot[n] = c
-                    buf[c] = n
-                    c += 1
-            for p in range(fptr[r], fptr[r + 1]):
-                n = fnodes[p]
-                if slot[n] < 0:
-                    slot[n] = c
-                    buf[c] = n
-                    c += 1
+        c = _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot,
+                        buf, 0)
         for i in range(c):
             slot[buf[i]] = -1
         ptr[g + 1] = ptr[g] + c
     nodes = np.empty(ptr[npts], dtype=np.int64)
     val = np.zeros(ptr[npts])
     grad = np.zeros((ptr[npts], dim))
-    for g in range(npts):  # pass 2: the nodes in pass-1 order, values, sums
+    for g in range(npts):  # pass 2: the nodes, values at the point, boundary sums
         base = ptr[g]
-        c = 0
-        for e in range(sptr[g] - 1, sptr[g + 1]):
-            r = g if e < sptr[g] else npts + sidx[e]
-            for p in range(pptr[r], pptr[r + 1]):
-                n = particles[pidx[p]]
-                if slot[n] < 0:
-                    slot[n] = c
-                    nodes[base + c] = n
-                    c += 1
-            for p in range(fptr[r], fptr[r + 1]):
-                n = fnodes[p]
-                if slot[n] < 0:
-                    slot[n] = c
-                    nodes[base + c] = n
-                    c += 1
+        c = _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot,
+                        nodes, base)
         for p in range(pptr[g], pptr[g + 1]):
             val[base + slot[particles[pidx[p]]]] += pval[p]
         for p in range(fptr[g], fptr[g + 1]):
