@@ -40,7 +40,7 @@ with the same factorization.
 import numba
 import numpy as np
 
-from .kernels import FASTMATH, window_and_gradient, window_value
+from .kernels import FASTMATH, spline, window_and_gradient, window_value
 
 #: Pivots below ``PIVOT_TOL * max(diag M)`` are treated as zero.
 PIVOT_TOL = 1e-12
@@ -104,6 +104,16 @@ def _monomials(s, exps, inv_scale, H, dH):
                 if dd != d:
                     g *= _ipow(s[dd], exps[k, dd])
             dH[d, k] = g
+
+
+@numba.njit(cache=True)
+def _max_row_length(ptr):
+    """Longest row of a CSR pointer array (0 when empty)."""
+    maxn = 0
+    for g in range(len(ptr) - 1):
+        if ptr[g + 1] - ptr[g] > maxn:
+            maxn = ptr[g + 1] - ptr[g]
+    return maxn
 
 
 @numba.njit(cache=True)
@@ -210,7 +220,7 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
     """
     npts, dim = x.shape
     m = exps.shape[0]
-    maxn = np.max(np.diff(ptr)) if npts else 0
+    maxn = _max_row_length(ptr)
     Wv = np.empty(maxn)
     GW = np.empty((maxn, dim))
     HH = np.empty((maxn, m))
@@ -328,24 +338,6 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                 dpsi[p0 + q, d] += v * w
 
 
-@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
-def _spline_value(z, kind):
-    """Value of the 1D B-spline window (:func:`~.kernels.spline`) only."""
-    if kind == 0:
-        if z <= 0.5:
-            return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
-        if z < 1.0:
-            t = 1.0 - z
-            return 4.0 / 3.0 * t * t * t
-        return 0.0
-    t = 1.5 * z
-    if t <= 0.5:
-        return 0.75 - t * t
-    if t < 1.5:
-        return 0.5 * (1.5 - t) ** 2
-    return 0.0
-
-
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol,
                       psi, rank, resid):
@@ -353,7 +345,7 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
     with the monomials (1, s_x, s_y) and the window written out (the
     smoothed schemes evaluate most of their points this way)."""
     npts = x.shape[0]
-    maxn = np.max(np.diff(ptr)) if npts else 0
+    maxn = _max_row_length(ptr)
     Wv = np.empty(maxn)
     Sx = np.empty(maxn)
     Sy = np.empty(maxn)
@@ -375,7 +367,7 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
             d0 = x0 - xp[I, 0]
             d1 = x1 - xp[I, 1]
             ia = 1.0 / ap[I]
-            w = _spline_value(abs(d0) * ia, kind) * _spline_value(abs(d1) * ia, kind)
+            w = spline(abs(d0) * ia, kind)[0] * spline(abs(d1) * ia, kind)[0]
             s0 = d0 * inv
             s1 = d1 * inv
             Wv[q] = w

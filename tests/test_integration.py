@@ -219,3 +219,20 @@ def test_quadratic_patch_order2():
     assert e_scni > 1e-4
     assert e_lbi > 1e-5
     assert e_scni > e_lbi
+
+
+@pytest.mark.parametrize("kind", ["quad", "tri"])
+def test_pieces_2d_fallback_keys_give_the_same_pieces(kind, monkeypatch):
+    """Shared sides found from mesh.t2f (the fast path) or by sorting node keys
+    (the fallback, for meshes whose t2f order differs): the same pieces."""
+    import skfem_meshfree.integration.smoothing as S
+    m = make_mesh(kind, 6, 0.2, 2)
+    tind = np.arange(m.nelements)
+    a = S.pieces_2d(m, tind)
+    monkeypatch.setattr(S, "_edge_keys_2d", lambda mesh, tind: None)
+    b = S.pieces_2d(m, tind)
+    assert np.allclose(a.vol, b.vol, rtol=1e-14)
+    assert len(a.xb) == len(b.xb)
+    key = np.lexsort(a.xb.reshape(len(a.xb), -1).T)
+    keyb = np.lexsort(b.xb.reshape(len(b.xb), -1).T)
+    assert np.allclose(a.xb[key], b.xb[keyb])

@@ -196,7 +196,6 @@ def pieces_2d(mesh, tind, segment_points=2):
     RA = np.empty((nv, nf, 2))
     RB = np.empty((nv, nf, 2))
     pc = np.empty((ne, nv, 2))
-    keys = []
     for k in range(nv):
         v, vn, vp = t[k], t[(k + 1) % nv], t[(k - 1) % nv]
         pv = p[:, v].T
@@ -207,15 +206,18 @@ def pieces_2d(mesh, tind, segment_points=2):
         A[:, k, 1], B[:, k, 1], RA[k, 1], RB[k, 1] = pv, mp, ref[:, k], rp
         A[:, k, 2], B[:, k, 2], RA[k, 2], RB[k, 2] = mn, center, rn, rc
         A[:, k, 3], B[:, k, 3], RA[k, 3], RB[k, 3] = mp, center, rp, rc
-        keys += [np.c_[np.zeros(ne, int), v, vn], np.c_[np.zeros(ne, int), v, vp],
-                 np.c_[np.ones(ne, int), tind, np.full(ne, k)],
-                 np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)]]
     # outward sign of each side for its piece
     d = B - A
     out = (((A + B) / 2 - pc[:, :, None]) * np.stack([d[..., 1], -d[..., 0]], -1)).sum(-1)
     S = np.where(out > 0, 1.0, -1.0).ravel()
     ik = _edge_keys_2d(mesh, tind)
-    if ik is None:
+    if ik is None:  # canonical node keys, matched by sorting
+        keys = []
+        for k in range(nv):
+            v, vn, vp = t[k], t[(k + 1) % nv], t[(k - 1) % nv]
+            keys += [np.c_[np.zeros(ne, int), v, vn], np.c_[np.zeros(ne, int), v, vp],
+                     np.c_[np.ones(ne, int), tind, np.full(ne, k)],
+                     np.c_[np.ones(ne, int), tind, np.full(ne, (k - 1) % nv)]]
         K = np.stack(keys).reshape(nv, nf, ne, 3).transpose(2, 0, 1, 3).reshape(-1, 3)
         first, inv = _unique_rows(K)
     else:
