@@ -26,6 +26,7 @@ from .kernels import parse_kernel
 from .layout import cell_layout, component_views, merge_by_point
 from .neighbours import find_neighbours_in_cells, nodal_spacing
 from .rk import coupled_shape_functions, monomial_exponents
+from .tables import PointTable
 from .zones import classify_nodes, interface_nodes
 
 logger = logging.getLogger(__name__)
@@ -221,6 +222,7 @@ class MeshfreeBasis(AbstractBasis):
         self.dx = pts.dx
         self.nelems = self.dx.shape[0]  # cells of the assembly layout
         self._xq = pts.x
+        self._point_cells = np.asarray(pts.cells, dtype=np.int64)
         nq = self.dx.shape[1]
         xg = pts.x.reshape(mesh.dim(), -1).T
         if pts.smoothing is None:
@@ -378,6 +380,15 @@ class MeshfreeBasis(AbstractBasis):
             grads = component_views(G, nc)
             self.basis = [(DiscreteField(v, g),) for v, g in zip(vals, grads)]
         self.Nbfun = len(self.basis)
+
+    def point_table(self):
+        """The integration points and scalar shape functions as a
+        :class:`~skfem_meshfree.tables.PointTable` (built from the layout that
+        ``asm`` reads, so static assembly and the time loop share it), with the
+        background element of every point."""
+        return PointTable.from_layout(self._xq, self.dx, self._point_cells,
+                                      self._loc_nodes, self._V, self._G, self._counts,
+                                      self.mesh.nvertices)
 
     # -- the AbstractBasis interface -------------------------------------------
 
