@@ -160,9 +160,11 @@ def cell_basis_table(basis):
         V = np.array([basis.basis[i][0].value for i in keep])
         G = np.array([basis.basis[i][0].grad for i in keep])
     ncells, nq = basis.dx.shape
-    x = np.asarray(basis.mapping.F(basis.X, tind=basis.tind))
+    tind = (np.arange(basis.mesh.nelements) if basis.tind is None
+            else np.asarray(basis.tind, dtype=np.int64))
+    x = np.asarray(basis.mapping.F(basis.X, tind=tind))
     counts = np.full(ncells, len(keep), dtype=np.int64)
-    return PointTable.from_layout(x, basis.dx, np.repeat(basis.tind, nq), loc_nodes,
+    return PointTable.from_layout(x, basis.dx, np.repeat(tind, nq), loc_nodes,
                                   V, G, counts, basis.mesh.nvertices)
 
 
