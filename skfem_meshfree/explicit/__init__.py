@@ -11,7 +11,7 @@ from .materials import (
     NeoHookean,
     StVenantKirchhoff,
 )
-from .model import InvertedElementError, Model, Result, SimulationError
+from .model import InvertedElementError, Model, Result, SimulationError, smooth_ramp
 
 __all__ = ["Model", "Result", "Material", "LinearElastic", "StVenantKirchhoff", "NeoHookean",
-           "J2Plasticity", "SimulationError", "InvertedElementError"]
+           "J2Plasticity", "SimulationError", "InvertedElementError", "smooth_ramp"]

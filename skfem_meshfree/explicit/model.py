@@ -77,10 +77,12 @@ class Result:
     energy : dict of ndarray
         ``"kinetic"``, ``"internal"``, ``"external"`` (work of loads and of
         prescribed motion), ``"contact"`` (work done on the body by tools),
-        ``"balance"``: :math:`|E_{kin} + E_{int} - W_{ext} - W_{contact} - E_0|
-        / \\max(E_{kin}, E_{int}, |W_{ext}|, |W_{contact}|, E_0)` with
-        :math:`E_0` the kinetic energy the body starts with (initial
-        velocities).
+        ``"balance"``: :math:`|E_{kin} + E_{int} - W_{ext} - W_{contact} - E_0|`
+        over the largest of :math:`E_{kin}, E_{int}, |W_{ext}|, |W_{contact}|,
+        E_0` seen so far in the run, with :math:`E_0` the kinetic energy the
+        body starts with (initial velocities).  (Over the running largest, not
+        the current values: those all return to near zero when a body comes
+        back to its initial state, e.g. a step-loaded bar at t = 4L/c.)
     displacement, force : dict of ndarray, (nsamples, len(dofs))
         Nodal displacements :math:`\\hat u` and internal forces of each
         recorded DOF set (the reaction where the DOFs are prescribed).
@@ -113,6 +115,20 @@ class Result:
     output: str | None = None
     contact_force: dict = field(default_factory=dict)
     tool_position: dict = field(default_factory=dict)
+
+
+def smooth_ramp(duration, value=1.0):
+    r"""A smooth ramp from 0 to ``value`` over ``duration``, then constant:
+    :math:`r(t) = t/T - \sin(2\pi t/T)/(2\pi)`, whose rate starts and ends
+    at zero (no shock at either end).  Returns a function of t."""
+    T = float(duration)
+    if not T > 0:
+        raise ValueError(f"smooth_ramp: duration={duration!r} must be positive.")
+
+    def ramp(t):
+        s = np.clip(np.asarray(t, dtype=np.float64) / T, 0.0, 1.0)
+        return value * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
+    return ramp
 
 
 def _as_list(x, n, name):
@@ -607,7 +623,7 @@ class Model:
             if E["initial"] is None:
                 E["initial"] = ek  # the energy the body starts with
             ei, we, wc, e0 = E["internal"], E["external"], E["contact"], E["initial"]
-            scale = max(ek, abs(ei), abs(we), abs(wc), e0)
+            E["scale"] = scale = max(E.get("scale", 0.0), ek, abs(ei), abs(we), abs(wc), e0)
             bal = abs(ek + ei - we - wc - e0) / scale if scale > 0 else 0.0
             S["time"].append(self.t)
             S["kinetic"].append(ek)
@@ -661,9 +677,17 @@ class Model:
             fc = self._contact_forces(self.t, step)
             fe = self._fext(self.t)
             a = self._accelerations(fi, fe, fc)
-            vh = self.vel + 0.5 * step * a
-            self._prescribe_half(vh, self.t, step)
-            a_fix = (vh.reshape(-1)[fix] - self.vel.reshape(-1)[fix]) / (0.5 * step)
+
+            def next_step(t):  # the last step is shortened to end at t_end
+                rem = t_end - t
+                return rem if 1e-9 * step < rem < 1.5 * step else step
+            step_now = next_step(self.t)
+            # prescribed DOFs start at their prescribed velocity (no impulse)
+            self._prescribe_half(self.vel, self.t, step_now)
+            vfull = self.vel.copy()
+            vh = self.vel + 0.5 * step_now * a
+            self._prescribe_half(vh, self.t, step_now)
+            a_fix = (vh.reshape(-1)[fix] - self.vel.reshape(-1)[fix]) / (0.5 * step_now)
             r = self._reactions(fix, a, a_fix, fi, fe, fc)
             sample(fi, vfull)
             frame()
@@ -672,9 +696,6 @@ class Model:
                 if max_steps is not None and nstep >= max_steps:
                     raise SimulationError(f"max_steps={max_steps} reached at t = {self.t:.6g}.",
                                           time=self.t)
-                step_now = min(step, t_end - self.t) if t_end - self.t < 1.5 * step else step
-                if step_now != step:  # last, shortened step: re-prescribe its velocities
-                    self._prescribe_half(vh, self.t, step_now)
                 dd = step_now * vh
                 self.d += dd
                 self.t += step_now
@@ -695,9 +716,10 @@ class Model:
                             "estimate) or a smaller dt.", time=self.t)
                 fc_new = self._contact_forces(self.t, step) if self.contacts else zeros
                 a = self._accelerations(fi_new, fe_new, fc_new)
-                hh = 0.5 * (step_now + step)
+                step_next = next_step(self.t)
+                hh = 0.5 * (step_now + step_next)
                 vh_new = vh + hh * a
-                self._prescribe_half(vh_new, self.t, step)
+                self._prescribe_half(vh_new, self.t, step_next)
                 a_fix = (vh_new.reshape(-1)[fix] - vh.reshape(-1)[fix]) / hh
                 r_new = self._reactions(fix, a, a_fix, fi_new, fe_new, fc_new)
                 dw = _work(fi, fi_new, dd)
@@ -719,6 +741,7 @@ class Model:
                     vfull.reshape(-1)[fix] = vh.reshape(-1)[fix] + 0.5 * step_now * a_fix
                 fi, fi_new = fi_new, fi
                 fe, fc, r, vh = fe_new, fc_new, r_new, vh_new
+                step_now = step_next
                 if sample_now:
                     bal, scale = sample(fi, vfull)
                     emax = max(emax, scale)

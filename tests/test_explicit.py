@@ -1,0 +1,515 @@
+"""Explicit dynamics (issue 10): materials, waves, stable step, energies, failures.
+
+Measured figures are in the docstrings of the tests and in the README section
+"Explicit dynamics"; the slow studies are in test_explicit_studies.py.
+"""
+import meshio
+import numpy as np
+import pytest
+import skfem
+from scipy.sparse import diags
+from scipy.sparse.linalg import eigsh
+from skfem.models.elasticity import linear_elasticity
+
+from skfem_meshfree import MeshfreeBasis
+from skfem_meshfree.explicit import (
+    InvertedElementError,
+    J2Plasticity,
+    LinearElastic,
+    Model,
+    NeoHookean,
+    SimulationError,
+    StVenantKirchhoff,
+)
+from skfem_meshfree.explicit.force import internal_force, internal_force_plane
+from skfem_meshfree.explicit.materials import initial_history, stress_at
+from skfem_meshfree.explicit.model import smooth_ramp
+from skfem_meshfree.mass import consistent_mass, lumped_mass
+from skfem_meshfree.operators import gradient_operators
+from skfem_meshfree.tables import point_table
+
+from .helpers import make_mesh, with_zones
+
+STEEL = dict(E=200e3, nu=0.3)
+SY = 250.0
+
+
+def vec(kind):
+    return skfem.ElementVector({"line": skfem.ElementLineP1, "quad": skfem.ElementQuad1,
+                                "hex": skfem.ElementHex1, "tri": skfem.ElementTriP1}[kind]())
+
+
+def bases_of(m, kind, model, support=2.0, integration="lbi"):
+    """FE-only, pure meshfree or coupled (FE x < 0.4) bases on mesh m."""
+    e = vec(kind)
+    if model == "fe":
+        return [skfem.Basis(m, e, intorder=3)]
+    if model == "mf":
+        return [MeshfreeBasis(m, e, support=support, integration=integration,
+                              intorder=3 if integration == "gauss" else None)]
+    m = with_zones(m)
+    return [skfem.Basis(m, e, elements="fe", intorder=3),
+            MeshfreeBasis(m, e, elements="mf", support=support, integration=integration,
+                          intorder=3 if integration == "gauss" else None)]
+
+
+# -- material level ------------------------------------------------------------------
+
+def test_j2_return_map_on_yield_surface():
+    """After the return map the Kirchhoff stress is on the yield surface (1e-10)."""
+    mat = J2Plasticity(**STEEL, yield_stress=SY, hardening=1000.0)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        F = np.eye(3) + 0.2 * rng.standard_normal((3, 3))
+        if np.linalg.det(F) <= 0.2:
+            continue
+        h = initial_history(1)[0]
+        sigma, ep = stress_at(mat, F, h)
+        tau = sigma * np.linalg.det(F)
+        dev = tau - np.trace(tau) / 3 * np.eye(3)
+        q = np.sqrt(1.5 * (dev * dev).sum())
+        assert ep > 0
+        assert abs(q - (SY + 1000.0 * ep)) < 1e-10 * SY
+        # plastic flow is isochoric: det Cp^-1 = 1
+        C = np.array([[h[0], h[3], h[5]], [h[3], h[1], h[4]], [h[5], h[4], h[2]]])
+        assert abs(np.linalg.det(C) - 1.0) < 1e-12
+
+
+def _lateral_free_path(mat, stretches, plane):
+    """Stretch F11 along ``stretches`` with sigma_22 (and sigma_33 in 3D) = 0."""
+    h = initial_history(1)[0]
+    lat = 1.0
+    for s1 in stretches:
+        for _ in range(40):
+            def F(lt):
+                return np.diag([s1, lt, 1.0 if plane else lt])
+            sg = stress_at(mat, F(lat), h.copy())[0][1, 1]
+            dsg = (stress_at(mat, F(lat + 1e-7), h.copy())[0][1, 1] - sg) / 1e-7
+            step = -sg / dsg
+            lat += step
+            if abs(step) < 1e-15:
+                break
+        sigma, ep = stress_at(mat, F(lat), h)
+    return sigma, ep, np.linalg.det(F(lat))
+
+
+def test_uniaxial_tension_50_percent():
+    """3D uniaxial tension to 50% stretch, free lateral stress: the Kirchhoff
+    stress is sigma_y to 1e-8; the Cauchy stress is sigma_y / J (J - 1 = 5e-4:
+    the yield condition is on the Kirchhoff stress, METHOD.md)."""
+    mat = J2Plasticity(**STEEL, yield_stress=SY)
+    sigma, ep, J = _lateral_free_path(mat, np.linspace(1, 1.5, 51)[1:], plane=False)
+    assert abs(sigma[0, 0] * J - SY) < 1e-8 * SY
+    assert abs(sigma[0, 0] - SY / J) < 1e-8 * SY
+    assert abs(sigma[1, 1]) < 1e-8 * SY and abs(sigma[2, 2]) < 1e-8 * SY
+    assert abs(ep - np.log(1.5)) < 2e-3  # plastic strain ~ log strain
+
+
+def test_plane_strain_compression():
+    """Plane-strain compression (F33 = 1, sigma_22 = 0): 2 sigma_y / sqrt(3)."""
+    mat = J2Plasticity(**STEEL, yield_stress=SY)
+    sigma, ep, J = _lateral_free_path(mat, np.linspace(1, 0.8, 41)[1:], plane=True)
+    assert abs(sigma[0, 0] * J + 2 * SY / np.sqrt(3)) < 1e-8 * SY
+    assert abs(sigma[2, 2] / sigma[0, 0] - 0.5) < 1e-8
+
+
+@pytest.mark.parametrize("mat", [LinearElastic(**STEEL), StVenantKirchhoff(**STEEL),
+                                 NeoHookean(**STEEL), J2Plasticity(**STEEL, yield_stress=SY)])
+def test_elastic_laws_agree_at_small_strain(mat):
+    """Every law reduces to linear elasticity at small strain (rel. 1e-5 at 1e-6)."""
+    H = 1e-6 * np.array([[1.0, 0.3, -0.2], [0.1, -0.5, 0.4], [0.2, 0.0, 0.7]])
+    sigma = stress_at(mat, np.eye(3) + H)[0]
+    eps = 0.5 * (H + H.T)
+    ref = mat.lam * np.trace(eps) * np.eye(3) + 2 * mat.mu * eps
+    assert np.abs(sigma - ref).max() < 1e-5 * np.abs(ref).max()
+
+
+def test_hyperelastic_laws():
+    """Closed forms at a finite stretch: SVK and neo-Hookean, uniaxial strain."""
+    lam = 1.4
+    F = np.diag([lam, 1.0, 1.0])
+    m = StVenantKirchhoff(E=1.0, nu=0.25)
+    E11 = 0.5 * (lam ** 2 - 1)
+    s = stress_at(m, F)[0]
+    assert abs(s[0, 0] - lam * (m.lam + 2 * m.mu) * E11 * lam / lam) < 1e-12
+    n = NeoHookean(E=1.0, nu=0.25)
+    s = stress_at(n, F)[0]
+    ref = (n.mu * (lam ** 2 - 1) + n.lam * np.log(lam)) / lam
+    assert abs(s[0, 0] - ref) < 1e-12
+
+
+def test_plane_kernel_equals_generic_kernel():
+    """The scalar plane-strain hot path gives the generic 3 x 3 kernel's forces,
+    history and von Mises stress (1e-12), for every law, with and without F-bar."""
+    m = make_mesh("quad", 6, 0.2, 2)
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    rng = np.random.default_rng(0)
+    d = 0.01 * rng.standard_normal((m.nvertices, 2)) + 0.1 * np.c_[m.p[1], -0.5 * m.p[0]]
+    for mat in [LinearElastic(1e3, 0.3), StVenantKirchhoff(1e3, 0.3), NeoHookean(1e3, 0.3),
+                J2Plasticity(1e3, 0.3, 5.0, 10.0)]:
+        for fbar in (False, True):
+            t = point_table(b)
+            out = []
+            for kern in (internal_force, internal_force_plane):
+                h = initial_history(t.npoints)
+                vm = np.zeros(t.npoints)
+                f = np.zeros((m.nvertices, 2))
+                for k in range(3):  # a loading path, so that history matters
+                    f[:] = 0
+                    kern(d * (1 + 0.3 * k), t.ptr, t.nodes, t.grad, t.dx, t.nq, mat.kind,
+                         mat.params(), h, vm, fbar, False, f)
+                out.append((f, h, vm))
+            assert np.abs(out[0][0] - out[1][0]).max() < 1e-12 * np.abs(out[0][0]).max()
+            assert np.abs(out[0][1] - out[1][1]).max() < 1e-12
+            assert np.abs(out[0][2] - out[1][2]).max() < 1e-12 * out[0][2].max()
+
+
+def test_fused_force_equals_operator_products():
+    """f_int of the fused kernel = sum_d B_d^T (P[:, d] dx) with the sparse
+    operators, and at small strain = K u of asm(linear_elasticity)."""
+    m = with_zones(make_mesh("quad", 6, 0.2, 4))
+    bases = bases_of(m, "quad", "coupled")
+    mat = LinearElastic(E=1.0, nu=0.3)
+    model = Model(bases, material=mat, density=1.0)
+    rng = np.random.default_rng(1)
+    u = 1e-3 * rng.standard_normal((m.nvertices, 2))
+    f = model.internal_force(u)
+    # operator form, point by point
+    fo = np.zeros_like(f)
+    for t in model.tables:
+        B = gradient_operators(t)
+        H = np.stack([np.stack([B[d] @ u[:, c] for d in range(2)], axis=1)
+                      for c in range(2)], axis=1)  # (npts, c, d)
+        eps = 0.5 * (H + H.transpose(0, 2, 1))
+        tr = eps[:, 0, 0] + eps[:, 1, 1]
+        P = mat.lam * tr[:, None, None] * np.eye(2) + 2 * mat.mu * eps
+        for c in range(2):
+            fo[:, c] += sum(B[d].T @ (P[:, c, d] * t.dx) for d in range(2))
+    assert np.abs(f - fo).max() < 1e-12 * np.abs(f).max()
+    K = skfem.asm(linear_elasticity(mat.lam, mat.mu), bases)
+    uf = np.zeros(model.N)
+    uf[model.dofs.T] = u
+    assert np.abs(K @ uf - model._from_nodes(f)).max() < 1e-12 * np.abs(f).max()
+
+
+def test_point_table_keeps_point_cells():
+    """Each point of a meshfree table lies in the element it names."""
+    m = with_zones(make_mesh("quad", 6, 0.3, 5))
+    for integration in ("lbi", "gauss", "scni"):
+        mf = MeshfreeBasis(m, vec("quad"), elements="mf", integration=integration,
+                           intorder=3 if integration == "gauss" else None)
+        t = point_table(mf)
+        assert np.all(np.isin(t.cell, mf.tind))
+        X = mf.mapping.invF(t.x.T[:, :, None], tind=t.cell)[:, :, 0]
+        assert X.min() > -1e-9 and X.max() < 1 + 1e-9
+        assert len(np.unique(t.group)) * t.nq == t.npoints
+
+
+# -- mass and the stable step --------------------------------------------------------
+
+@pytest.mark.parametrize("model", ["fe", "mf", "coupled"])
+def test_mass_matches_package_mass(model):
+    """Lumped (eq. 19) and consistent (eq. 12) mass from the point tables equal
+    skfem_meshfree.mass (1e-13)."""
+    m = make_mesh("quad", 6, 0.2, 3)
+    bases = bases_of(m, "quad", model)
+    ml = Model(bases, material=LinearElastic(1.0, 0.3), density=2.5)
+    assert np.abs(ml._from_nodes(np.c_[ml.lumped, ml.lumped]) -
+                  lumped_mass(bases, rho=2.5)).max() < 1e-13
+    mc = Model(bases, material=LinearElastic(1.0, 0.3), density=2.5, mass="consistent")
+    Ms = consistent_mass([skfem.Basis(b.mesh, vec("quad").elem, elements=b.tind, intorder=3)
+                          if not hasattr(b, "particles") else b.with_element(vec("quad").elem)
+                          for b in bases], rho=2.5)
+    assert abs(mc.Mc - Ms).max() < 1e-13
+
+
+@pytest.mark.parametrize("model,integration", [("fe", "lbi"), ("mf", "lbi"), ("mf", "gauss"),
+                                               ("coupled", "lbi"), ("coupled", "gauss")])
+def test_stable_step_against_eigsh(model, integration):
+    """Lanczos estimate against scipy's eigsh on M^-1 K: within 3% and never
+    above the true critical step (measured: 0.9995-0.9997 of it)."""
+    m = make_mesh("quad", 8, 0.2, 1)
+    bases = bases_of(m, "quad", model, integration=integration)
+    mat = LinearElastic(E=1.0, nu=0.3)
+    md = Model(bases, material=mat, density=1.0)
+    dt = md.stable_time_step()
+    K = skfem.asm(linear_elasticity(mat.lam, mat.mu), bases)
+    lam = eigsh(K, 1, M=diags(lumped_mass(bases)), which="LA")[0][0]
+    ratio = dt / (2 / np.sqrt(lam))
+    assert 0.97 < ratio <= 1.0
+
+
+def test_user_dt_above_stable_step_is_refused():
+    m = make_mesh("quad", 4)
+    md = Model(bases_of(m, "quad", "fe"), material=LinearElastic(1.0, 0.3), density=1.0)
+    dt = md.stable_time_step()
+    with pytest.raises(ValueError, match="exceeds the stable step"):
+        md.run(1.0, dt=1.2 * dt, progress=False)
+    r = md.run(20 * dt, dt=1.2 * dt, unsafe_dt=True, progress=False, energy_tolerance=None)
+    assert r.steps > 0
+
+
+# -- waves ---------------------------------------------------------------------------
+
+def bar_1d(n=100, mass="lumped", coupled=False, t_end=4.0, support=2.0, rise=None):
+    """Bar of length 1, E = rho = 1, fixed at 0, traction 1e-3 at 1: a step, or
+    a smooth ramp over ``rise``."""
+    m = skfem.MeshLine1.init_tensor(np.linspace(0, 1, n + 1))
+    e = vec("line")
+    if coupled:  # FE | MF | FE
+        m = m.with_subdomains({"mf": lambda x: (x[0] > 0.3) & (x[0] < 0.7),
+                               "fe": lambda x: (x[0] <= 0.3) | (x[0] >= 0.7)})
+        bases = [skfem.Basis(m, e, elements="fe", intorder=3),
+                 MeshfreeBasis(m, e, elements="mf", support=support)]
+    else:
+        bases = [skfem.Basis(m, e, intorder=3)]
+    md = Model(bases, material=LinearElastic(E=1.0, nu=0.0), density=1.0, mass=mass)
+    b = bases[0]
+    root = b.get_dofs(lambda x: x[0] == 0.0).all()
+    tip = b.get_dofs(lambda x: x[0] == 1.0).all()
+    md.fix(root, displacement=0.0)
+    f = np.zeros(b.N)
+    f[tip] = 1e-3
+    md.add_force(f, amplitude=None if rise is None else smooth_ramp(rise))
+    return md.run(t_end, record={"tip": tip, "root": root}, progress=False), b
+
+
+def _peak_and_period(r):
+    u = r.displacement["tip"][:, 0] / 2e-3  # peak 2 sigma L / E = 2e-3
+    t = r.time
+    first = t < 3.0
+    k = np.argmax(u[first])
+    # the triangle wave returns to zero at t = 4 L / c: the minimum after the peak
+    after = (t > 3.0) & (t < 5.0)
+    t0 = t[after][np.argmin(u[after])]
+    return u[first][k], t[first][k], t0
+
+
+@pytest.mark.parametrize("mass", ["consistent", "lumped"])
+def test_bar_step_load(mass):
+    """u(L, t): peak 2 sigma L/E at t = 2L/c, period 4L/c (within 1%); stress
+    2 sigma at the fixed end at t = L/c (mean over the plateau, within 1%).
+    Measured (100 elements): consistent peak 0.9931, lumped 0.9964; energy
+    balance after t = 0.5 at most 1.4e-3 (consistent) and 2.0e-3 (lumped), most
+    of it the start-up error of the suddenly applied load."""
+    r, b = bar_1d(mass=mass, t_end=4.5)
+    peak, tpk, t0 = _peak_and_period(r)
+    assert abs(peak - 1) < 0.01
+    assert abs(tpk - 2.0) < 0.02 and abs(t0 - 4.0) < 0.04
+    reac = -r.force["root"][:, 0] / 1e-3
+    plateau = (r.time > 1.1) & (r.time < 2.9)
+    assert abs(reac[plateau].mean() - 2.0) < 0.02
+    assert r.energy["balance"][r.time > 0.5].max() < 3e-3
+
+
+def test_bar_fe_mf_fe_same_wave():
+    """A coupled FE | MF | FE bar carries the FE-only bar's wave within 1%, and
+    the interfaces reflect less than 1% of the incident amplitude.  The load
+    rises smoothly over 0.1 L/c (a step load rings, and the ringing differs
+    between any two discretizations).  Reflection: any difference of the tip
+    motion before the wave reflected at the fixed end is back (t < 2 L/c) comes
+    from the interfaces (x = 0.7 returns at t = 0.6, x = 0.3 at t = 1.4)."""
+    rf, _ = bar_1d(t_end=4.5, rise=0.1)
+    rc, _ = bar_1d(coupled=True, t_end=4.5, rise=0.1)
+    uf = rf.displacement["tip"][:, 0]
+    uc = np.interp(rf.time, rc.time, rc.displacement["tip"][:, 0])
+    assert np.abs(uf - uc).max() < 0.01 * np.abs(uf).max()
+    before = rf.time < 1.95
+    incident = np.abs(uf[before]).max()
+    assert np.abs(uf - uc)[before].max() < 0.01 * incident
+
+
+def test_strip_plane_strain_nu0():
+    """A 2D plane-strain strip (nu = 0) under an end traction: the same peak
+    and period as the 1D bar (within 1%)."""
+    n = 100
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 0.04, 5))
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    md = Model([b], material=LinearElastic(E=1.0, nu=0.0), density=1.0, mass="consistent")
+    md.fix(b.get_dofs(lambda x: x[0] == 0.0).all(), displacement=0.0)
+    tip = b.get_dofs(lambda x: x[0] == 1.0).nodal["u^1"]
+    f = skfem.asm(skfem.LinearForm(lambda v, w: 1e-3 * v[0]),
+                  skfem.FacetBasis(m, vec("quad"), facets=m.facets_satisfying(
+                      lambda x: x[0] == 1.0)))
+    md.add_force(f)
+    r = md.run(4.5, record={"tip": tip}, progress=False, record_every=2)
+    u = r.displacement["tip"].mean(axis=1) / 2e-3
+    first = r.time < 3.0
+    assert abs(u[first].max() - 1) < 0.01
+    after = (r.time > 3.0) & (r.time < 5.0)
+    assert abs(r.time[after][np.argmin(u[after])] - 4.0) < 0.04
+
+
+@pytest.mark.parametrize("model", ["fe", "mf", "coupled"])
+def test_free_vibration_energy_drift(model):
+    """Free elastic plate released from a bending velocity field: total energy
+    drift < 0.5% over 10 periods of its lowest mode (FE, pure MF, coupled)."""
+    m = make_mesh("quad", 8, 0.0)
+    bases = bases_of(m, "quad", model)
+    md = Model(bases, material=StVenantKirchhoff(E=1.0, nu=0.3), density=1.0)
+    v = np.zeros(md.N)
+    v[bases[0].nodal_dofs[1]] = 1e-3 * np.sin(np.pi * m.p[0])
+    v[bases[0].nodal_dofs[0]] = 1e-3 * np.cos(np.pi * m.p[1])
+    md.set_initial_velocity(v)
+    # the lowest elastic period of the free unit square is about 3: run 10 periods
+    r = md.run(30.0, progress=False, record_every=1)
+    total = r.energy["kinetic"] + r.energy["internal"]
+    first, last = total[r.time < 3.0].mean(), total[r.time > 27.0].mean()
+    assert abs(last / first - 1) < 5e-3  # drift
+    # the step-to-step oscillation of the measured energy is O(dt^2), not a drift
+    assert np.abs(total / total[0] - 1).max() < 0.03
+    assert r.energy["internal"].max() > 0.1 * total[0]  # energy did change form
+
+
+# -- blocks: the plastic limit in explicit runs ----------------------------------------
+
+@pytest.mark.parametrize("model", ["fe", "mf"])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_block_tension_reaches_plastic_limit(model, dim):
+    """Slowly pulled block (lateral faces free): Cauchy stress at the end of
+    the ramp = 2 sigma_y / sqrt(3) (plane strain, 20%) or sigma_y (3D, 30%)
+    within 1%; measured 0.9993 and 0.9996 of it (the rest is J != 1)."""
+    n = 2
+    if dim == 2:
+        m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
+        e, kind, stretch = vec("quad"), "quad", 1.2
+    else:
+        m = skfem.MeshHex.init_tensor(*[np.linspace(0, 1, n + 1)] * 3)
+        e, kind, stretch = vec("hex"), "hex", 1.3
+    bases = bases_of(m, kind, model)
+    md = Model(bases, material=J2Plasticity(E=1e3, nu=0.3, yield_stress=1.0), density=1.0)
+    b = bases[0]
+    for c, name in enumerate(["u^1", "u^2", "u^3"][:dim]):
+        md.fix(b.get_dofs(lambda x, c=c: x[c] == 0.0).nodal[name], displacement=0.0)
+    right = b.get_dofs(lambda x: x[0] == 1.0).nodal["u^1"]
+    T = 40.0  # slow: the lateral vibration excited at yield stays below 1% of sigma_y
+    md.fix(right, displacement=lambda t: (stretch - 1) * smooth_ramp(T)(t))
+    r = md.run(T, record={"right": right}, progress=False, record_every=50)
+    force = r.force["right"][-1].sum()
+    area = 1 + r.u[b.get_dofs(lambda x: x[1] == 1.0).nodal["u^2"]].mean()
+    if dim == 3:
+        area *= 1 + r.u[b.get_dofs(lambda x: x[2] == 1.0).nodal["u^3"]].mean()
+    ref = 2 / np.sqrt(3) if dim == 2 else 1.0
+    assert abs(force / area / ref - 1) < 0.01
+    assert r.energy["kinetic"][-1] < 1e-3 * r.energy["internal"][-1]
+    assert r.energy["balance"][5:].max() < 2e-3
+
+
+# -- prescribed motion and bad input --------------------------------------------------
+
+def test_fixing_a_particle_is_refused():
+    m = make_mesh("quad", 6)
+    mf = MeshfreeBasis(m, vec("quad"), support=2.0)
+    md = Model([mf], material=LinearElastic(1.0, 0.3), density=1.0)
+    with pytest.raises(ValueError, match="particle of a meshfree zone"):
+        md.fix(mf.nodal_dofs[:, mf.particles[:1]].ravel(), displacement=0.0)
+    md.fix(mf.get_dofs().all(), displacement=0.0)  # boundary nodes are FE-type: fine
+
+
+def test_initial_velocity_is_nodal():
+    """set_initial_velocity takes nodal values: A d = v_hat for a meshfree zone."""
+    m = make_mesh("quad", 6, 0.2)
+    mf = MeshfreeBasis(m, vec("quad"), support=2.0)
+    md = Model([mf], material=LinearElastic(1.0, 0.3), density=1.0)
+    v = np.zeros(md.N)
+    v[mf.nodal_dofs[0]] = np.sin(m.p[1])
+    md.set_initial_velocity(v)
+    assert np.abs(md._from_nodes(md.nodal(md.vel)) - v).max() < 1e-12
+    assert np.abs(md._from_nodes(md.vel) - v).max() > 1e-4  # coefficients differ
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(mass="diagonal"), "mass="), (dict(density=-1.0), "density"),
+    (dict(mass_scale=0.5), "mass_scale"), (dict(material="steel"), "Material"),
+])
+def test_model_bad_arguments(bad, match):
+    m = make_mesh("quad", 2)
+    kw = dict(material=LinearElastic(1.0, 0.3), density=1.0)
+    kw.update(bad)
+    with pytest.raises((ValueError, TypeError), match=match):
+        Model([skfem.Basis(m, vec("quad"))], **kw)
+
+
+def test_scalar_basis_is_refused():
+    m = make_mesh("quad", 2)
+    with pytest.raises(ValueError, match="vector bases"):
+        Model([skfem.Basis(m, skfem.ElementQuad1())], LinearElastic(1.0, 0.3), 1.0)
+
+
+@pytest.mark.parametrize("bad", [dict(E=-1, nu=0.3), dict(E=1, nu=0.5),
+                                 dict(E=1, nu=0.3, yield_stress=0.0),
+                                 dict(E=1, nu=0.3, yield_stress=1.0, hardening=-1.0)])
+def test_material_bad_parameters(bad):
+    with pytest.raises(ValueError):
+        (J2Plasticity if "yield_stress" in bad else LinearElastic)(**bad)
+
+
+# -- failure: detection, output kept ---------------------------------------------------
+
+@pytest.mark.parametrize("suffix", [".xdmf", ".pvd"])
+def test_overdriven_mesh_stops_and_keeps_output(tmp_path, suffix):
+    """An FE mesh hit far beyond its strength inverts: InvertedElementError
+    names time, zone, cell and point, carries the result so far, and the output
+    written until then opens in meshio."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    md = Model([b], material=StVenantKirchhoff(E=1.0, nu=0.3), density=1.0)
+    md.fix(b.get_dofs(lambda x: x[1] == 0.0).all(), displacement=0.0)
+    node = np.argmin((m.p[0] - 0.5) ** 2 + (m.p[1] - 1.0) ** 2)
+    corner = b.nodal_dofs[1, [node]]
+    md.fix(corner, velocity=-0.2)  # a spike driven into the block, faster than it can follow
+    out = tmp_path / f"run{suffix}"
+    with pytest.raises(InvertedElementError) as err:
+        md.run(10.0, output=str(out), output_every=1, progress=False,
+               record={"spike": corner}, reestimate_every=5)
+    e = err.value
+    assert e.time < 10.0 and e.zone == 0 and 0 <= e.cell < m.nelements
+    assert "det F" in str(e)
+    res = e.result
+    assert res.time[-1] == pytest.approx(e.time, rel=1e-9) or res.time[-1] <= e.time
+    assert len(res.time) > 2 and res.displacement["spike"].shape[0] == len(res.time)
+    if suffix == ".xdmf":
+        with meshio.xdmf.TimeSeriesReader(str(out)) as rd:
+            points, cells = rd.read_points_cells()
+            assert rd.num_steps >= 2
+            t, pd, cd = rd.read_data(rd.num_steps - 1)
+        assert pd["displacement"].shape == (m.nvertices, 3)
+    else:
+        frames = sorted(tmp_path.glob("run_*.vtu"))
+        assert len(frames) >= 2
+        mm = meshio.read(frames[-1])
+        assert mm.point_data["displacement"].shape == (m.nvertices, 3)
+        assert "plastic_strain" in mm.cell_data
+
+
+def test_energy_blowup_is_detected():
+    """An unstable step (unsafe_dt) is stopped by the energy check."""
+    m = make_mesh("quad", 4)
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    md = Model([b], material=LinearElastic(1.0, 0.3), density=1.0)
+    v = np.zeros(md.N)
+    v[b.nodal_dofs[0]] = 1e-9 * m.p[1]  # tiny: the energy error shows long before inversion
+    md.set_initial_velocity(v)
+    dt = md.stable_time_step()
+    with pytest.raises(SimulationError, match="energy balance") as err:
+        md.run(500 * dt, dt=1.5 * dt, unsafe_dt=True, progress=False)
+    assert err.value.result is not None and err.value.result.steps > 10
+
+
+def test_result_fields_and_progress(capsys):
+    m = make_mesh("quad", 4)
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    md = Model([b], material=J2Plasticity(E=1.0, nu=0.3, yield_stress=1e-4), density=1.0)
+    md.fix(b.get_dofs(lambda x: x[1] == 0.0).all(), displacement=0.0)
+    top = b.get_dofs(lambda x: x[1] == 1.0).nodal["u^2"]
+    md.fix(top, velocity=lambda t: -0.001 * smooth_ramp(10.0)(t))
+    r = md.run(20.0, record={"top": top}, progress=True)
+    for k in ("kinetic", "internal", "external", "contact", "balance"):
+        assert r.energy[k].shape == r.time.shape
+    assert r.displacement["top"].shape == (len(r.time), len(top))
+    assert r.u.shape == (md.N,) and r.v.shape == (md.N,)
+    assert len(r.plastic_strain) == 1 and r.plastic_strain[0].max() > 0
+    assert r.stable_dt[0][2] > 0 and r.steps > 0
+    # work of the prescribed motion enters the balance
+    assert r.energy["external"][-1] > 0
+    assert r.energy["balance"][20:].max() < 5e-3
