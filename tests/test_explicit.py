@@ -81,7 +81,7 @@ def _lateral_free_path(mat, stretches, plane):
     lat = 1.0
     for s1 in stretches:
         for _ in range(40):
-            def F(lt):
+            def F(lt, s1=s1):
                 return np.diag([s1, lt, 1.0 if plane else lt])
             sg = stress_at(mat, F(lat), h.copy())[0][1, 1]
             dsg = (stress_at(mat, F(lat + 1e-7), h.copy())[0][1, 1] - sg) / 1e-7
@@ -372,10 +372,10 @@ def test_block_tension_reaches_plastic_limit(model, dim):
     n = 2
     if dim == 2:
         m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
-        e, kind, stretch = vec("quad"), "quad", 1.2
+        kind, stretch = "quad", 1.2
     else:
         m = skfem.MeshHex.init_tensor(*[np.linspace(0, 1, n + 1)] * 3)
-        e, kind, stretch = vec("hex"), "hex", 1.3
+        kind, stretch = "hex", 1.3
     bases = bases_of(m, kind, model)
     md = Model(bases, material=J2Plasticity(E=1e3, nu=0.3, yield_stress=1.0), density=1.0)
     b = bases[0]
