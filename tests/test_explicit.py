@@ -10,6 +10,7 @@ import skfem
 from scipy.sparse import diags
 from scipy.sparse.linalg import eigsh
 from skfem.models.elasticity import linear_elasticity
+from skfem.models.poisson import laplace
 
 from skfem_meshfree import MeshfreeBasis
 from skfem_meshfree.explicit import (
@@ -513,3 +514,99 @@ def test_result_fields_and_progress(capsys):
     # work of the prescribed motion enters the balance
     assert r.energy["external"][-1] > 0
     assert r.energy["balance"][20:].max() < 5e-3
+
+
+# -- the thick cylinder (METHOD.md): collapse pressure, locking ----------------------
+
+def thick_cylinder(model="fe", fbar=True, nr=10, nt=12, ua=0.6):
+    """Plane-strain quarter cylinder a = 100, b = 200 mm, E = 210 GPa, nu = 0.3,
+    sigma_y = 240 MPa, inner radius pushed out by ``ua`` mm over 40 wave
+    transits.  Returns the inner pressure (current configuration), the
+    collapse pressure of the current geometry (2/sqrt 3) sigma_y ln(b/a) and
+    the result."""
+    a, b = 100.0, 200.0
+    g = skfem.MeshQuad.init_tensor(np.linspace(0, 1, nr + 1), np.linspace(0, 1, nt + 1))
+    r, th = a + (b - a) * g.p[0], 0.5 * np.pi * g.p[1]
+    m = skfem.MeshQuad(np.array([r * np.cos(th), r * np.sin(th)]), g.t)
+    e = vec("quad")
+    if model == "fe":
+        bases = [skfem.Basis(m, e, intorder=3)]
+    else:  # meshfree over the inner half, where the plastic zone starts
+        def inner(x):
+            return np.hypot(x[0], x[1]) < 150.0
+        m = m.with_subdomains({"mf": inner, "fe": lambda x: ~inner(x)})
+        bases = [skfem.Basis(m, e, elements="fe", intorder=3),
+                 MeshfreeBasis(m, e, elements="mf", support=2.0)]
+    mat = J2Plasticity(E=210e3, nu=0.3, yield_stress=240.0)
+    rho = 7.85e-9
+    md = Model(bases, material=mat, density=rho, fbar=fbar)
+    nd = bases[0].nodal_dofs
+    rad = np.hypot(m.p[0], m.p[1])
+    on_y, on_x = np.isclose(m.p[0], 0.0), np.isclose(m.p[1], 0.0)
+    md.fix(nd[0, on_y], displacement=0.0)
+    md.fix(nd[1, on_x], displacement=0.0)
+    ring = np.nonzero(np.isclose(rad, a))[0]
+    cx, cy = m.p[0, ring] / a, m.p[1, ring] / a
+    T = 40 * (b - a) / np.sqrt((mat.lam + 2 * mat.mu) / rho)
+    R = smooth_ramp(T)
+    fx, fy = ~on_y[ring], ~on_x[ring]
+    md.fix(nd[0, ring[fx]], displacement=lambda t: ua * cx[fx] * R(t))
+    md.fix(nd[1, ring[fy]], displacement=lambda t: ua * cy[fy] * R(t))
+    res = md.run(T, record={"x": nd[0, ring], "y": nd[1, ring]}, progress=False,
+                 record_every=20)
+    force = (res.force["x"] * cx + res.force["y"] * cy).sum(axis=1)
+    u_a = (res.displacement["x"] * cx + res.displacement["y"] * cy).mean(axis=1)
+    p = force / ((a + u_a) * np.pi / 2)
+    outer = np.nonzero(np.isclose(rad, b))[0]
+    u_b = (res.u[nd[0, outer]] * m.p[0, outer] + res.u[nd[1, outer]] * m.p[1, outer]).mean() / b
+    return p, 2 / np.sqrt(3) * 240.0 * np.log((b + u_b) / (a + u_a[-1])), res
+
+
+@pytest.mark.parametrize("model", ["fe", "coupled"])
+def test_thick_cylinder_collapse(model):
+    """Collapse pressure within 1% of (2/sqrt 3) sigma_y ln 2 = 192.09 MPa under
+    slow loading (KE/IE < 1%).  Measured (10 x 12 Q1, F-bar, u_a = 0.6 mm):
+    FE 190.76 (0.9931), coupled 190.35 (0.9909); against the collapse pressure
+    of the current geometry (b and a moved) 0.9994 and 0.9972: the 0.7% below
+    192.09 is the change of geometry, not error."""
+    p, p_geo, res = thick_cylinder(model)
+    assert abs(p[-1] / 192.09 - 1) < 0.01
+    assert abs(p[-1] / p_geo - 1) < 0.005
+    assert res.energy["kinetic"][-1] < 0.01 * res.energy["internal"][-1]
+    assert res.energy["balance"][5:].max() < 1e-3
+
+
+def test_thick_cylinder_without_fbar_overshoots():
+    """Without F-bar, full-integration Q1 stiffens under plastic flow: its
+    pressure exceeds the F-bar result (measured +0.41%, i.e. 1.0034 of the
+    current-geometry collapse load, at nu = 0.3 and this small strain)."""
+    p_bar, p_geo, _ = thick_cylinder("fe", fbar=True)
+    p_lock, _, _ = thick_cylinder("fe", fbar=False)
+    assert p_lock[-1] > p_bar[-1] * 1.002
+    assert p_lock[-1] > p_geo
+
+
+# -- the 1D stable step for meshfree supports (METHOD.md's dispersion table) ----------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("integration", ["lbi", "gauss"])
+def test_stable_step_1d_supports(integration):
+    """Delta t_crit c / h of a uniform 1D meshfree bar (n = 1, row-sum mass)
+    for supports 1.5-3, against eigsh.  METHOD.md's Gauss prototype:
+    1.26, 1.93, 2.41, 2.89.  Measured values are printed; the estimate stays
+    within 3% of eigsh and never above it."""
+    m = skfem.MeshLine1.init_tensor(np.linspace(0, 1, 41))
+    out = []
+    for c in (1.5, 2.0, 2.5, 3.0):
+        mf = MeshfreeBasis(m, vec("line"), support=c, integration=integration,
+                           intorder=3 if integration == "gauss" else None)
+        md = Model([mf], material=LinearElastic(E=1.0, nu=0.0), density=1.0)
+        dt = md.stable_time_step()
+        ms = mf.with_element(skfem.ElementLineP1())  # the same functions, scalar
+        K = skfem.asm(laplace, ms)  # E = 1: K = int u' v'
+        lam = eigsh(K, 1, M=diags(lumped_mass(ms)), which="LA")[0][0]
+        true = 2 / np.sqrt(lam)
+        assert 0.97 < dt / true <= 1.0
+        out.append(true / (1 / 40))
+    print(integration, "dt_crit c / h:", np.round(out, 3))
+    assert np.all(np.diff(out) > 0)  # larger supports, larger stable steps

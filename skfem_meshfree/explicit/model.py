@@ -478,13 +478,13 @@ class Model:
         ext = np.ptp(self.mesh.p, axis=1).max()
         d0 = self.d.copy()
 
-        def apply_K(v):
+        f0 = self.internal_force(d0)
+
+        def apply_K(v):  # forward difference: one force evaluation per product
             vv = np.zeros((self.nnodes, self.dim))
             vv[free] = v
             h = 1e-7 * ext / max(np.abs(v).max(), 1e-300)
-            fp = self.internal_force(d0 + h * vv)
-            fm = self.internal_force(d0 - h * vv)
-            out = (fp - fm) / (2 * h)
+            out = (self.internal_force(d0 + h * vv) - f0) / h
             for ct in self.contacts:
                 out += ct.stiffness_times(self, vv)
             return out[free]
@@ -530,6 +530,7 @@ class Model:
 
     def run(self, t_end, dt=None, safety=0.9, record=None, record_every=1, output=None,
             output_every=None, progress=True, unsafe_dt=False, reestimate_every=500,
+            reestimate_strain=0.02,
             energy_tolerance=0.1, max_steps=None):
         r"""Advance the model from its current time to ``t_end``.
 
@@ -555,7 +556,13 @@ class Model:
         progress : bool
             A tqdm progress bar with time, step and energy balance.
         reestimate_every : int
-            Steps between stable-step estimates.
+            Most steps between stable-step estimates.  An estimate is also
+            made as soon as the strain of any mesh edge has changed by more
+            than ``reestimate_strain`` since the last one (checked every 10
+            steps; rigid motion does not count), so fast deformation gets
+            fresh estimates and slow runs pay for few.
+        reestimate_strain : float
+            See ``reestimate_every``.
         energy_tolerance : float or None
             Stop with :class:`SimulationError` when the energy balance error
             exceeds it (once the energies are above round-off).
@@ -667,6 +674,7 @@ class Model:
         vfull = self.vel.copy()
         emax = 0.0
         nn, dim = self.nnodes, self.dim
+        d_est = self.d.copy()
         fix = np.concatenate([pr.node * dim + pr.comp for pr in self.prescribed]
                              ) if self.prescribed else np.zeros(0, dtype=np.int64)
         zeros = np.zeros((nn, dim))
@@ -704,7 +712,9 @@ class Model:
                 self._fint(self.d, fi_new, False, self.t)
                 fe_new = self._fext(self.t) if self.loads else zeros
                 # next step size
-                if nstep % reestimate_every == 0:
+                if nstep % reestimate_every == 0 or (
+                        nstep % 10 == 0 and self._edge_strain(d_est) > reestimate_strain):
+                    d_est = self.d.copy()
                     dt_crit = self.stable_time_step()
                     stable.append((self.t, nstep, dt_crit))
                     if auto:
@@ -781,6 +791,18 @@ class Model:
         logger.info("run: %d steps to t = %.6g in %.2f s, final energy balance %.2e",
                     nstep, self.t, res.wall_time, res.energy["balance"][-1])
         return res
+
+    def _edge_strain(self, d_ref):
+        """Largest change of edge strain since the coefficients ``d_ref``
+        (nodal coefficients: exact at FE-type nodes, a proxy at particles)."""
+        if getattr(self, "_edges", None) is None:
+            mesh = self.mesh
+            e = mesh.t[:2] if self.dim == 1 else (mesh.facets if self.dim == 2 else mesh.edges)
+            self._edges = np.ascontiguousarray(e)
+            self._edge_len = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
+        dd = self.d - d_ref
+        de = dd[self._edges[0]] - dd[self._edges[1]]
+        return float((np.sqrt((de * de).sum(axis=1)) / self._edge_len).max())
 
     # -- contact hooks (rigid tools, :mod:`.contact`) ------------------------------
 

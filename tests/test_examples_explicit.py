@@ -1,0 +1,45 @@
+"""The explicit-dynamics examples run and give what they claim (quick sizes)."""
+import meshio
+
+from .helpers import load_example
+
+
+def test_wave_bar(tmp_path):
+    """Coupled bar: peak and period within 1% of the exact triangle wave."""
+    s = load_example("wave_bar").main(n=100, out=tmp_path)
+    assert abs(s["peak / (2 sigma L / E)"] - 1) < 0.01
+    assert abs(s["period / (4 L / c)"] - 1) < 0.01
+    assert s["energy balance (after t = 0.5)"] < 3e-3
+    assert (tmp_path / "wave_bar.png").exists()
+
+
+def test_plate_impact_quick(tmp_path):
+    """Quick impact: plastic flow at the wall, energy balanced, the stable step
+    re-estimated as the block deforms, an XDMF series ParaView can read."""
+    s, r = load_example("plate_impact").main(20, 5, 5e-6, out=tmp_path, progress=False)
+    assert s["max effective plastic strain"] > 0.05
+    assert s["max energy balance error"] < 5e-3
+    assert s["final length mm"] < 20.0
+    assert s["stable dt estimates"] > 1
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "plate_impact.xdmf")) as rd:
+        rd.read_points_cells()
+        assert rd.num_steps > 10
+        _, pd, cd = rd.read_data(rd.num_steps - 1)
+    assert pd["displacement"].shape[1] == 3
+    assert max(c.max() for c in cd["plastic_strain"]) > 0.05
+    assert (tmp_path / "plate_impact.png").exists()
+
+
+def test_readme_explicit_example_runs(tmp_path, monkeypatch):
+    """The README's explicit-dynamics code block, executed as written."""
+    from .helpers import EXAMPLES
+    text = (EXAMPLES.parent / "README.md").read_text()
+    blocks = [b.split("```")[0] for b in text.split("```python\n")[1:]]
+    code = [b for b in blocks if "skfem_meshfree.explicit" in b][0]
+    monkeypatch.chdir(tmp_path)
+    ns = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    r = ns["r"]
+    assert r.energy["balance"][10:].max() < 5e-3
+    assert max(p.max() for p in r.plastic_strain) > 0.1
+    assert (tmp_path / "impact.xdmf").exists()
