@@ -10,17 +10,16 @@ solver for all), measured after a warm-up run, in one process.  Writes
 ``benchmarks/results/speed_vs_error.json``.
 """
 import argparse
-import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-spec = importlib.util.spec_from_file_location("problems", ROOT / "examples" / "problems.py")
-P = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(P)
+sys.path.insert(0, str(ROOT / "examples"))  # the examples are scripts, not a package
+import problems as P  # noqa: E402
 
 LEVELS = {"beam": [(16, 4), (32, 8), (64, 16), (128, 32)],
           "plate": [(8, 12), (16, 24), (32, 48), (64, 96)]}

@@ -54,7 +54,12 @@ EVAL_ORDER = 7  # 4 x 4 Gauss points per cell
 SOLVER = skfem.solver_direct_scipy(permc_spec="MMD_AT_PLUS_A")
 
 
-def _load(name):
+def load_example(name):
+    """``examples/<name>.py`` as a fresh module, from any working directory.
+
+    The one loader of the example scripts (they are not a package):
+    ``tests/helpers.py`` and the benchmarks use this one.
+    """
     spec = importlib.util.spec_from_file_location(name, HERE / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -99,7 +104,7 @@ class Plate:
     """The quarter plate with a hole of quickstart.py."""
 
     def __init__(self):
-        self.q = _load("quickstart")
+        self.q = load_example("quickstart")
         self.MU, self.LAM = self.q.MU, self.q.LAM
         self.E, self.NU = self.q.E, self.q.NU
 

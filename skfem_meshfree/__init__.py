@@ -3,11 +3,20 @@
 An implementation of the coupled FE / mesh-free method of Wu, Botkin and Wang
 (LS-DYNA) as a scikit-fem basis.  See :class:`MeshfreeBasis`.
 """
-from .assembly import set_fast_assembly
-from .basis import InconsistentMomentError, MeshfreeBasis, Order2BoundaryWarning
+from .assembly import MeshfreeDerivativeError, NonBilinearFormWarning, set_fast_assembly
+from .basis import (
+    InconsistentMomentError,
+    InterfaceOrderWarning,
+    MeshfreeBasis,
+    Order2BoundaryWarning,
+)
+from .checks import InvalidMeshError
 from .constraints import condense_nodal
 from .facet import MeshfreeFacetBasis
+from .neighbours import SupportTooLargeError
 
 __all__ = ["MeshfreeBasis", "MeshfreeFacetBasis", "InconsistentMomentError",
-           "Order2BoundaryWarning", "condense_nodal", "set_fast_assembly"]
+           "InvalidMeshError", "SupportTooLargeError", "Order2BoundaryWarning",
+           "InterfaceOrderWarning", "NonBilinearFormWarning", "MeshfreeDerivativeError", "condense_nodal",
+           "set_fast_assembly"]
 __version__ = "0.1.0"

@@ -21,21 +21,65 @@ It is installed by wrapping ``BilinearForm._assemble``: a call whose trial
 basis is a :class:`~skfem_meshfree.MeshfreeBasis` (test basis the same or
 omitted, real dtype) goes here; every other call goes to scikit-fem unchanged.
 ``set_fast_assembly(False)`` switches it off (the generic path gives the same
-matrix to round-off; a test checks it).  Forms must be bilinear in ``(u, v)``
-and use ``u``, ``grad(u)`` (and helpers built on them), as for any scikit-fem
-basis without higher derivatives.
+matrix to round-off; a test checks it).  Forms must use ``u``, ``grad(u)``
+(and helpers built on them, ``div``, ``sym_grad``, ...): a form that reads
+second or higher derivatives (``hess``/``dd``, ``grad3``, ...) raises
+:class:`MeshfreeDerivativeError`, on either path.
+
+Guards of the dispatch:
+
+- *Bilinearity*, checked once per form function and basis (the verdict is
+  cached in weak dictionaries, so neither is kept alive): the form is evaluated
+  on a random combination of unit jets for ``u`` and for ``v`` and compared
+  with the contraction of :math:`D`.  A mismatch (e.g. ``np.maximum(u, 0) * v``)
+  sends the form to scikit-fem's generic path with a
+  :class:`NonBilinearFormWarning`.  A form whose bilinearity depends on the
+  values in ``w`` is judged on the first call's values.
+- *Elemental matrices* (``form.elemental(basis)``, then ``.tolocal()``) always
+  come from the generic path: the fast path has no per-cell matrices.
+  (``form.coo_data``, the alias that ``asm`` calls, keeps the fast path.)
+- *scikit-fem's private API* it relies on (``BilinearForm._assemble``'s
+  signature and return value, ``Form._normalize_asm_kwargs``,
+  ``FormExtraParams``, ``DiscreteField(value, grad)``) is pinned to
+  ``scikit-fem>=12,<13`` and checked by ``tests/test_dispatch.py``.
 """
 import logging
+import sys
+import warnings
+import weakref
 
 import numba
 import numpy as np
 from skfem.assembly.form.bilinear_form import BilinearForm
+from skfem.assembly.form.coo_data import COOData
 from skfem.assembly.form.form import FormExtraParams
 from skfem.element import DiscreteField
 
 logger = logging.getLogger(__name__)
 
 _STATE = {"enabled": True}
+
+#: the derivatives a DiscreteField can carry that a MeshfreeBasis does not give
+HIGHER_DERIVATIVES = ("hess", "grad3", "grad4", "grad5", "grad6")
+#: relative tolerance of the bilinearity check
+BILINEAR_RTOL = 1e-10
+
+
+class NonBilinearFormWarning(UserWarning):
+    """A form assembled on a MeshfreeBasis is not bilinear in ``(u, v)``.
+
+    The fast path would give a different matrix, so scikit-fem's generic path
+    (one form call per pair of local functions, slow) assembles it.
+    """
+
+
+class MeshfreeDerivativeError(NotImplementedError):
+    """A form reads derivatives that a MeshfreeBasis does not provide.
+
+    Meshfree bases give values and first derivatives (``u``, ``grad(u)`` and
+    what :mod:`skfem.helpers` builds from them); no second or higher
+    derivatives (``hess``/``dd``, ``grad3``, ...).
+    """
 
 
 def set_fast_assembly(enabled=True):
@@ -85,6 +129,54 @@ def jet_matrix(form, basis, wdict):
             D[a, b] = form.form(*jets[a], *jets[b], wdict)
     D *= basis.dx
     return D
+
+
+def _jet_combination(coef, basis):
+    r"""The field :math:`\sum_\alpha c_\alpha e_\alpha`, ``coef`` (nj, ncells, nq)
+    in the order of :func:`unit_jets`."""
+    nc, dim = basis.ncomp, basis.mesh.dim()
+    c = coef.reshape((nc, 1 + dim) + coef.shape[1:])
+    if nc == 1:
+        return DiscreteField(c[0, 0], c[0, 1:])
+    return DiscreteField(c[:, 0], c[:, 1:])
+
+
+def check_bilinear(form, basis, D, wdict, seed=0):
+    r"""Whether ``form`` is bilinear on ``basis``: ``(ok, detail)``.
+
+    Evaluates the form on random combinations :math:`u = \sum a_\alpha
+    e_\alpha`, :math:`v = \sum b_\beta e_\beta` (independent coefficients,
+    uniform in [-1, 1], at every point) and compares with
+    :math:`\sum a_\alpha D_{\alpha\beta} b_\beta` (``D`` from :func:`jet_matrix`,
+    point measure included), pointwise, to ``BILINEAR_RTOL`` of
+    :math:`\max|D| \sum|a| \sum|b|`.  One form call and :math:`O(n_j^2)` work
+    per point.
+    """
+    rng = np.random.default_rng(seed)
+    nj = D.shape[0]
+    dx = basis.dx
+    a = rng.uniform(-1.0, 1.0, (nj,) + dx.shape)
+    b = rng.uniform(-1.0, 1.0, (nj,) + dx.shape)
+    with np.errstate(all="ignore"):
+        try:
+            lhs = form.form(_jet_combination(a, basis), _jet_combination(b, basis), wdict)
+            lhs = np.broadcast_to(np.asarray(lhs, dtype=np.float64) * dx, dx.shape)
+        except Exception as exc:  # noqa: BLE001 - any failure means: not verified
+            return False, (f"it raised {type(exc).__name__} ({exc}) on a random "
+                           "combination of unit jets")
+        rhs = np.einsum("ab...,a...,b...->...", D, a, b)
+        # a bound of sum |a_i D_ij b_j| that needs no copy of D
+        scale = (np.maximum(D.max(axis=(0, 1)), -D.min(axis=(0, 1)))
+                 * np.abs(a).sum(axis=0) * np.abs(b).sum(axis=0))
+        err = np.abs(lhs - rhs)
+        tol = BILINEAR_RTOL * (scale + np.abs(lhs)) + 1e-14 * scale.max(initial=0.0)
+        bad = ~(err <= tol)  # NaN counts as a mismatch
+    if bad.any():
+        rel = float(np.nanmax(err / np.maximum(scale, np.finfo(float).tiny)))
+        return False, (f"at {int(bad.sum())} of {bad.size} integration points its value "
+                       f"differs from the jet contraction (largest relative "
+                       f"difference {rel:.2g})")
+    return True, ""
 
 
 @numba.njit(cache=True)
@@ -207,17 +299,16 @@ def node_pattern(basis):
     return basis._pattern
 
 
-def assemble_bilinear(form, basis, **kwargs):
-    """COO triplets of a bilinear form on a MeshfreeBasis (the fast path).
-
-    Returns what ``BilinearForm._assemble`` returns: ``(indices, data, shape,
-    local_shape)`` with ``local_shape=None`` (no elemental matrices).
-    """
-    wdict = FormExtraParams({
+def _parameters(form, basis, kwargs):
+    """The forms' ``w``, as scikit-fem builds it."""
+    return FormExtraParams({
         **basis.default_parameters(),
         **form._normalize_asm_kwargs(kwargs, basis),
     })
-    D = jet_matrix(form, basis, wdict)
+
+
+def _contract(basis, D):
+    """COO triplets of the contraction of ``D`` with the basis' functions."""
     indptr, indices = node_pattern(basis)
     nc = basis.ncomp
     out = np.zeros((len(indices), nc, nc))
@@ -231,19 +322,190 @@ def assemble_bilinear(form, basis, **kwargs):
     return np.array([rows, cols]), data, (basis.N, basis.N), None
 
 
-_generic_assemble = BilinearForm._assemble
+def assemble_bilinear(form, basis, **kwargs):
+    """COO triplets of a bilinear form on a MeshfreeBasis (the fast path).
+
+    Returns what ``BilinearForm._assemble`` returns: ``(indices, data, shape,
+    local_shape)`` with ``local_shape=None`` (no elemental matrices).  No
+    checks: ``asm`` goes through the guarded dispatch (module docstring).
+    """
+    wdict = _parameters(form, basis, kwargs)
+    return _contract(basis, jet_matrix(form, basis, wdict))
+
+
+# -- the dispatch ---------------------------------------------------------------
+
+#: skfem_meshfree.basis.MeshfreeBasis, looked up once on first use (the basis
+#: module may import this one: no import at module level, none per call)
+_MeshfreeBasis = None
+
+
+def _meshfree_basis_type():
+    global _MeshfreeBasis
+    from .basis import MeshfreeBasis
+    _MeshfreeBasis = MeshfreeBasis
+    return MeshfreeBasis
+
+
+#: basis -> {form function -> (bilinear, detail)}, weak on both keys
+_VERDICTS = weakref.WeakKeyDictionary()
+
+
+def _verdict_cache(form, basis):
+    """The verdict dictionary of ``basis`` and the key of ``form`` in it, or
+    ``(None, None)`` where either cannot be weakly referenced."""
+    try:
+        table = _VERDICTS.get(basis)
+        if table is None:
+            table = _VERDICTS[basis] = weakref.WeakKeyDictionary()
+    except TypeError:
+        return None, None
+    for key in (form.form, form):
+        try:
+            weakref.ref(key)
+            hash(key)
+        except TypeError:
+            continue
+        return table, key
+    return None, None
+
+
+class _Missing:
+    """Stands in for a derivative a MeshfreeBasis lacks when a failed form is
+    probed: any use of it raises :class:`_MissingUsed`."""
+
+    def __init__(self, name):
+        self._name = name
+
+    def _used(self, *args, **kwargs):
+        raise _MissingUsed(self._name)
+
+    __array_ufunc__ = __array_function__ = _used  # numpy operations on it
+
+    def __getattr__(self, attr):
+        if attr.startswith("__") and attr.endswith("__"):
+            raise AttributeError(attr)
+        self._used()
+
+    __array__ = __getitem__ = __iter__ = __len__ = __float__ = __neg__ = _used
+    __add__ = __radd__ = __sub__ = __rsub__ = __mul__ = __rmul__ = _used
+    __truediv__ = __rtruediv__ = __matmul__ = __rmatmul__ = __pow__ = _used
+
+
+class _MissingUsed(Exception):
+    pass
+
+
+def _probe(basis):
+    """Arguments for the form from ``basis``: for a MeshfreeBasis a field of
+    ones whose higher derivatives are :class:`_Missing`."""
+    if not isinstance(basis, _MeshfreeBasis or _meshfree_basis_type()):
+        return basis.basis[0]
+    f = _jet_combination(np.ones((basis.ncomp * (1 + basis.mesh.dim()),) + basis.dx.shape),
+                         basis)
+    return (DiscreteField(np.asarray(f), f.grad,
+                          **{k: _Missing(k) for k in HIGHER_DERIVATIVES}),)
+
+
+def _raise_if_missing_derivatives(exc, form, ubasis, vbasis, kwargs):
+    """After ``form`` raised ``exc`` on ``ubasis``/``vbasis``: if one of them is
+    a MeshfreeBasis and the form reads a derivative it lacks, raise
+    :class:`MeshfreeDerivativeError` from ``exc``; otherwise return."""
+    mfb = _MeshfreeBasis or _meshfree_basis_type()
+    vbasis = ubasis if vbasis is None else vbasis
+    if not (isinstance(ubasis, mfb) or isinstance(vbasis, mfb)):
+        return
+    try:
+        form.form(*_probe(ubasis), *_probe(vbasis), _parameters(form, ubasis, dict(kwargs)))
+    except _MissingUsed as used:
+        name = getattr(form.form, "__name__", "form")
+        raise MeshfreeDerivativeError(
+            f"form '{name}' uses '{used.args[0]}' of its arguments on a MeshfreeBasis, but "
+            "meshfree bases have no second (or higher) derivatives here: they give values "
+            "and first derivatives only (u, grad(u) and what skfem.helpers builds from "
+            "them: div, curl, sym_grad, ...); hess/dd and grad3... are not available"
+        ) from exc
+    except Exception:  # noqa: BLE001 - the probe failed otherwise: keep exc
+        return
+
+
+def _generic(form, ubasis, vbasis, kwargs):
+    """scikit-fem's generic path, with a clear error for missing derivatives."""
+    try:
+        return _generic_assemble(form, ubasis, vbasis, **kwargs)
+    except Exception as exc:
+        _raise_if_missing_derivatives(exc, form, ubasis, vbasis, kwargs)
+        raise
+
+
+def _fast(form, basis, kwargs):
+    """The fast path, or ``None`` when the form is not bilinear (warned)."""
+    table, key = _verdict_cache(form, basis)
+    verdict = None if table is None else table.get(key)
+    if verdict is None or verdict[0]:
+        wdict = _parameters(form, basis, kwargs)
+        try:
+            D = jet_matrix(form, basis, wdict)
+        except Exception as exc:
+            _raise_if_missing_derivatives(exc, form, basis, None, kwargs)
+            raise
+        if verdict is None:
+            verdict = check_bilinear(form, basis, D, wdict)
+            if table is not None:
+                table[key] = verdict
+    if verdict[0]:
+        logger.debug("meshfree fast path for '%s'", getattr(form.form, "__name__", "form"))
+        return _contract(basis, D)
+    warnings.warn(
+        f"form '{getattr(form.form, '__name__', 'form')}' is not bilinear in (u, v) on "
+        f"this MeshfreeBasis: {verdict[1]}. It is assembled by scikit-fem's generic path "
+        "(one form call per pair of local functions; slow).", NonBilinearFormWarning,
+        stacklevel=_caller_stacklevel())
+    return None
+
+
+def _caller_stacklevel():
+    """``stacklevel`` of the first caller outside scikit-fem and this module."""
+    frame, level = sys._getframe(2), 2  # the caller of the function that warns
+    while frame is not None:
+        name = frame.f_globals.get("__name__", "")
+        if not (name == __name__ or name == "skfem" or name.startswith("skfem.")):
+            break
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+_generic_assemble = getattr(BilinearForm._assemble, "__wrapped__", BilinearForm._assemble)
+_generic_elemental = getattr(BilinearForm.elemental, "__wrapped__", BilinearForm.elemental)
 
 
 def _assemble(self, ubasis, vbasis=None, **kwargs):
-    from .basis import MeshfreeBasis
-    if (_STATE["enabled"] and isinstance(ubasis, MeshfreeBasis)
-            and (vbasis is None or vbasis is ubasis)
-            and np.dtype(self.dtype) == np.float64):
-        logger.debug("meshfree fast path for '%s'", self.form.__name__)
-        return assemble_bilinear(self, ubasis, **kwargs)
-    return _generic_assemble(self, ubasis, vbasis, **kwargs)
+    if isinstance(ubasis, _MeshfreeBasis or _meshfree_basis_type()):
+        if (_STATE["enabled"] and (vbasis is None or vbasis is ubasis)
+                and np.dtype(self.dtype) == np.float64):
+            out = _fast(self, ubasis, kwargs)
+            if out is not None:
+                return out
+        return _generic(self, ubasis, vbasis, kwargs)
+    try:
+        return _generic_assemble(self, ubasis, vbasis, **kwargs)
+    except Exception as exc:
+        if vbasis is not None:  # an FE trial basis with a meshfree test basis
+            _raise_if_missing_derivatives(exc, self, ubasis, vbasis, kwargs)
+        raise
+
+
+def _elemental(self, *args, **kwargs):
+    if args and isinstance(args[0], _MeshfreeBasis or _meshfree_basis_type()):
+        ubasis, vbasis = args[0], (args[1] if len(args) > 1 else None)
+        return COOData(*_generic(self, ubasis, vbasis, kwargs))
+    return _generic_elemental(self, *args, **kwargs)
 
 
 _assemble.__doc__ = _generic_assemble.__doc__
 _assemble.__wrapped__ = _generic_assemble
+_elemental.__doc__ = ((_generic_elemental.__doc__ or "")
+                      + "\n\n(On a MeshfreeBasis: scikit-fem's generic path, which has them.)")
+_elemental.__wrapped__ = _generic_elemental
 BilinearForm._assemble = _assemble
+BilinearForm.elemental = _elemental

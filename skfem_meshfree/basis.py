@@ -20,11 +20,23 @@ from skfem import (
 from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
+from .checks import (
+    InvalidMeshError,  # noqa: F401  (re-exported)
+    check_zone_mesh,
+    inverse_map,
+    zone_elements,
+)
 from .integration import integration_points
 from .integration.smoothing import segment_rule, smoothed_gradients
 from .kernels import parse_kernel
 from .layout import cell_layout, component_views, merge_by_point
-from .neighbours import find_neighbours_in_cells, nodal_spacing
+from .neighbours import (
+    SupportTooLargeError,
+    estimate_neighbour_memory,
+    find_neighbours_in_cells,
+    memory_limit,
+    nodal_spacing,
+)
 from .rk import coupled_shape_functions, monomial_exponents
 from .tables import PointTable
 from .zones import classify_nodes, interface_nodes
@@ -42,6 +54,14 @@ SUPPORTED = {
 
 #: Largest accepted violation of the reproducing conditions, ``|M c - b|``.
 CONSISTENCY_TOL = 1e-8
+#: Largest accepted error of the reproduced gradients (relative, see
+#: :meth:`MeshfreeBasis._gradient_errors`) where the moment matrix is singular.
+GRADIENT_TOL = 1e-6
+#: Default normalized support c by order.  n = 2 takes 3.2, not 3: with the box
+#: window on a uniform grid c = 3 puts particles exactly on their support's
+#: edge at the boundary, where the moment matrix is then singular and the
+#: gradients are off by h (values stay right).
+DEFAULT_SUPPORT = {0: 1.0, 1: 2.0, 2: 3.2}
 
 
 class InconsistentMomentError(ValueError):
@@ -74,6 +94,15 @@ class Order2BoundaryWarning(UserWarning):
     """
 
 
+class InterfaceOrderWarning(UserWarning):
+    """Order n above the FE order 1 with FE nodes on an interface: the field is
+    discontinuous across the FE/meshfree interface (paper, "Comment").
+
+    A ``UserWarning``, so existing filters keep working; silence it alone with
+    ``warnings.simplefilter("ignore", InterfaceOrderWarning)``.
+    """
+
+
 class MeshfreeBasis(AbstractBasis):
     r"""Coupled FE / RKPM shape functions on a zone of a scikit-fem mesh.
 
@@ -100,7 +129,11 @@ class MeshfreeBasis(AbstractBasis):
         ElementTetP1, ElementHex1) or ``ElementVector`` of it.
     elements : optional
         The zone: anything ``CellBasis`` takes (indices, boolean mask,
-        subdomain name, callable); ``None`` is the whole mesh.
+        subdomain name, callable, a list of names and callables); ``None`` is
+        the whole mesh.  Checked by :func:`~skfem_meshfree.checks.zone_elements`:
+        a selection of no element (except an explicit empty index array, an
+        empty zone), duplicated, negative or out-of-range indices, a mask of
+        the wrong length or an unknown subdomain name are refused.
     order : int
         Reproducing order n, 0, 1 or 2.  With FE nodes present, n larger than
         the FE order (1) makes the field discontinuous across the interface
@@ -109,7 +142,9 @@ class MeshfreeBasis(AbstractBasis):
         Normalized support c (LS-DYNA's DX): :math:`a_I = c\,h_I` with
         :math:`h_I` the longest mesh edge at node I
         (:func:`~skfem_meshfree.neighbours.nodal_spacing`).  Default
-        ``order + 1``.
+        ``order + 1`` for n = 0, 1 and 3.2 for n = 2 (:data:`DEFAULT_SUPPORT`:
+        at c = 3 the box window's moment matrix is singular on the boundary of a
+        uniform grid and the gradients there are wrong).
     kernel : str
         ``"cubic"`` (box-support cubic B-spline, default), ``"quadratic"``,
         ``"cubic-sphere"``, ``"quadratic-sphere"``.
@@ -148,8 +183,17 @@ class MeshfreeBasis(AbstractBasis):
     ------
     InconsistentMomentError
         If the reproducing conditions cannot be met at an integration point
-        (too few particles in view); the message names the point, its
+        (too few particles in view), or the gradients are not reproduced
+        where the moment matrix is singular; the message names the point, its
         element, what it sees and the smallest support that works there.
+    InvalidMeshError
+        Non-finite coordinates, coincident nodes, zero-measure or tangled
+        elements in the zone (the node or element is named).
+    SupportTooLargeError
+        If the neighbour lists of the support would not fit in memory (the
+        estimate and a support that fits are given).
+    ValueError
+        For any other bad argument (the message names it and what works).
 
     Examples
     --------
@@ -171,17 +215,26 @@ class MeshfreeBasis(AbstractBasis):
                  kernel="cubic", integration=None, intorder=None,
                  boundary="fe", segment_points=2):
         scalar = _check_mesh_element(mesh, elem)
-        if order not in (0, 1, 2):
+        if isinstance(order, bool) or order not in (0, 1, 2):
             raise ValueError(f"order={order!r}; the reproducing order must be "
                              "0, 1 or 2.")
-        support = float(order + 1) if support is None else float(support)
+        if support is None:
+            support = DEFAULT_SUPPORT[int(order)]
+        try:
+            support = float(support)
+        except (TypeError, ValueError):
+            raise ValueError(f"support={support!r} must be a positive number (typical: "
+                             "1.5-2.5 for order 1, 2.5-3.5 for order 2).") from None
         if not np.isfinite(support) or support <= 0:
             raise ValueError(f"support={support!r} must be a positive number "
                              f"(typical: 1.5-2.5 for order 1, 2.5-3.5 for order 2).")
         self.kind, self.spherical = parse_kernel(kernel)
         if integration is None:  # LBI, unless a Gauss order is asked for
             integration = "gauss" if intorder is not None else "lbi"
+        tind = zone_elements(mesh, elements)
+        check_zone_mesh(mesh, scalar, tind)  # before scikit-fem maps the mesh
         super().__init__(mesh, elem, None, intorder, None, mesh.refdom)
+        self.tind = tind
         self.scalar_elem = scalar
         self.ncomp = elem.dim if isinstance(elem, ElementVector) else 1
         self.order = int(order)
@@ -193,8 +246,6 @@ class MeshfreeBasis(AbstractBasis):
         segment_rule(segment_points)  # validates
         self.segment_points = int(segment_points)
 
-        self.tind = (np.arange(mesh.nelements, dtype=np.int64) if elements is None
-                     else np.asarray(mesh.normalize_elements(elements), dtype=np.int64))
         self.particles, self.fe_nodes = classify_nodes(mesh, self.tind, boundary)
         self._is_fe = np.zeros(mesh.nvertices, dtype=bool)
         self._is_fe[self.fe_nodes] = True
@@ -207,7 +258,7 @@ class MeshfreeBasis(AbstractBasis):
                 f"order={self.order} exceeds the FE order 1: particle functions no "
                 "longer vanish on interface edges, so the field is discontinuous "
                 "across the FE/meshfree interface (paper, 'Comment').",
-                stacklevel=2)
+                InterfaceOrderWarning, stacklevel=2)
         if self.order > 1 and mesh.dim() > 1:
             warnings.warn(
                 f"order={self.order}: particle functions do not vanish on the zone's "
@@ -267,12 +318,16 @@ class MeshfreeBasis(AbstractBasis):
     def _moment_solution(self, x, cells, local, support, gradient):
         """Eq. (1)-(4) at points ``x`` (npts, dim) in ``cells`` (local coordinates
         ``local``, (dim, npts)) for a normalized ``support``: the particles and
-        FE nodes seen (CSR by point), their function values and gradients, and
-        the residual of the reproducing conditions at each point."""
+        FE nodes seen (CSR by point), their function values and gradients, the
+        residual of the reproducing conditions at each point and the numerical
+        rank of each moment matrix."""
         npts, dim = x.shape
         a = support * self.h
-        pptr, pnbr = find_neighbours_in_cells(x, cells, self.mesh, self._xp, a,
-                                              self.spherical)
+        try:
+            pptr, pnbr = find_neighbours_in_cells(x, cells, self.mesh, self._xp, a,
+                                                  self.spherical)
+        except SupportTooLargeError as err:
+            raise self._support_too_large(err, x, cells, support) from None
         # FE nodes of the containing element, eq. (1); the FE functions are
         # evaluated only at points whose element has FE nodes
         tn = self.mesh.t[:, cells]  # (nloc, npts)
@@ -287,20 +342,85 @@ class MeshfreeBasis(AbstractBasis):
         fphi = phi.T[mask]
         fdphi = np.ascontiguousarray(np.moveaxis(dphi, 2, 0)[mask])  # (n, dim)
         scale = support * self._cell_diameter(cells)
-        psi, dpsi, _, resid = coupled_shape_functions(
+        psi, dpsi, rank, resid = coupled_shape_functions(
             x, scale, pptr, pnbr, self._xp, a, fptr, fnod, self._xf,
             fphi, fdphi, self.order, self.kind, self.spherical, gradient)
-        return pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid
+        return pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid, rank
+
+    def _support_too_large(self, err, x, cells, support):
+        """:class:`SupportTooLargeError` naming the support that would fit (half
+        the memory limit, found by bisection on the estimate)."""
+        limit = memory_limit()
+        lo, hi = 0.0, support
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            if estimate_neighbour_memory(x, cells, self.mesh, self._xp, mid * self.h,
+                                         self.spherical) <= 0.5 * limit:
+                lo = mid
+            else:
+                hi = mid
+        fit = (f"support <= {lo:.3g} would fit (about half the limit)" if lo > 0 else
+               "even the smallest support would not fit: use fewer cells")
+        return SupportTooLargeError(
+            f"support={support:g} is too large for this zone: its neighbour lists would "
+            f"take about {err.estimate / 1e9:.3g} GB ({err.pairs:.3g} point-particle "
+            f"pairs at {len(x)} points, {err.pairs / max(len(x), 1):.0f} particles per "
+            f"point), above the limit of {limit / 1e9:.3g} GB "
+            f"(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); {fit}. "
+            "Typical supports: 1.5-2.5 for order 1, 2.5-3.5 for order 2.",
+            estimate=err.estimate, pairs=err.pairs, limit=limit)
 
     def _checked_solution(self, x, cells, local, gradient):
         """:meth:`_moment_solution` at the basis' support, refusing points where
-        eq. (2) cannot be met (:class:`InconsistentMomentError`)."""
+        eq. (2) cannot be met, and (with gradients) points whose singular moment
+        matrix gives gradients that do not reproduce degree n
+        (:class:`InconsistentMomentError`)."""
         out = self._moment_solution(x, cells, local, self.support, gradient)
-        pptr, fptr, resid = out[0], out[4], out[-1]
+        pptr, pnbr, _, dpsi, fptr, fnod, _, fdphi, resid, rank = out
         bad = np.nonzero(resid > CONSISTENCY_TOL)[0]
         if len(bad):
             self._raise_inconsistent(x, cells, pptr, fptr, resid, bad)
-        return out
+        if gradient and self.order > 0:
+            m = len(monomial_exponents(self.mesh.dim(), self.order))
+            sing = np.nonzero(rank < m)[0]
+            if len(sing):
+                err = self._gradient_errors(x, cells, pptr, pnbr, dpsi, fptr, fnod, fdphi,
+                                            sing)
+                gbad = err > GRADIENT_TOL
+                if gbad.any():
+                    self._raise_inconsistent(x, cells, pptr, fptr, resid, sing[gbad],
+                                             gradient_error=err[gbad], rank=rank)
+        return out[:9]
+
+    def _gradient_errors(self, x, cells, pptr, pnbr, dpsi, fptr, fnod, fdphi, pts):
+        r"""Error of the reproduced gradients at points ``pts``:
+        :math:`\max_{\alpha,k} |s \sum_I \partial_k N_I(x)\, ((x_I - x)/s)^\alpha -
+        \delta_{\alpha, e_k}|` over the monomials of degree <= n, with ``s`` the
+        containing cell's diameter (0 up to round-off when the gradients of
+        every monomial are reproduced)."""
+        dim = x.shape[1]
+        exps = monomial_exponents(dim, self.order)
+        s = self._cell_diameter(cells[pts])
+        S = np.zeros((len(pts), len(exps), dim))
+        for ptr, idx, xs, dN in ((pptr, pnbr, self._xp, dpsi), (fptr, fnod, self._xf, fdphi)):
+            lengths = ptr[pts + 1] - ptr[pts]
+            if lengths.sum() == 0:
+                continue
+            row = np.repeat(np.arange(len(pts)), lengths)
+            ent = (np.repeat(ptr[pts] - np.cumsum(lengths) + lengths, lengths)
+                   + np.arange(lengths.sum()))
+            rel = (xs[idx[ent]] - x[pts[row]]) / s[row, None]
+            mono = np.prod(rel[:, None, :] ** exps[None, :, :], axis=2)  # (nent, m)
+            sd = s[row, None] * dN[ent]  # (nent, dim)
+            for a in range(len(exps)):
+                for k in range(dim):
+                    S[:, a, k] += np.bincount(row, weights=sd[:, k] * mono[:, a],
+                                              minlength=len(pts))
+        for k in range(dim):  # the exact gradient of ((y - x)/s)^e_k is 1/s along k
+            unit = np.zeros(dim, dtype=np.int64)
+            unit[k] = 1
+            S[:, np.all(exps == unit, axis=1), k] -= 1.0
+        return np.abs(S).reshape(len(pts), -1).max(axis=1)
 
     def _evaluate(self, x, cells, local, gradient=True):
         """All nonzero shape functions at points ``x`` (npts, dim) lying in
@@ -322,7 +442,7 @@ class MeshfreeBasis(AbstractBasis):
         from the shape functions at the cells' boundary quadrature points; all
         points are evaluated in one pass, values only."""
         lb = (sm.local if sm.local is not None
-              else self.mapping.invF(sm.xb.T[:, :, None], tind=sm.cells)[:, :, 0])
+              else self._local_coordinates(sm.xb.T, sm.cells))
         npts = len(x)
         xa = np.vstack([x, sm.xb])
         ca = np.concatenate([cells, sm.cells])
@@ -332,36 +452,88 @@ class MeshfreeBasis(AbstractBasis):
                                   sm.ptr, sm.idx, np.ascontiguousarray(sm.nw), vol,
                                   self.mesh.nvertices)
 
-    def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad):
+    def _raise_inconsistent(self, x, cells, pptr, fptr, resid, bad, gradient_error=None,
+                            rank=None):
         g = bad[0]
         nseen = int(pptr[g + 1] - pptr[g])
         nfe = int(fptr[g + 1] - fptr[g])
         m = len(monomial_exponents(self.mesh.dim(), self.order))
-        cmin = self._smallest_working_support(x[g], cells[g])
-        hint = (f"support >= {cmin:.3g} makes it consistent"
-                if cmin is not None else
-                f"no support up to {self.support * 1.05 ** 59:.3g} works")
+        grad = gradient_error is not None
+        cmin = self._smallest_working_support(x[g], cells[g], grad)
+        if cmin is None:
+            hint = f"no support up to {self.support * 1.05 ** 59:.3g} works"
+        else:
+            what = "reproduces the gradients" if grad else "makes it consistent"
+            hint = f"support >= {cmin:.3g} {what}"
+            nice = self._working_support(x, cells, bad, cmin, grad)
+            if nice is not None:
+                which = (f"all {len(bad)} such points" if len(bad) <= 20000
+                         else f"20000 of the {len(bad)} such points, sampled")
+                hint += f" (e.g. support={nice:g}, which works at {which})"
+        where = (f"x = {np.array2string(x[g], precision=6)} (element {cells[g]} of the "
+                 f"meshfree zone, {len(bad)} such points in all)")
+        if grad:
+            raise InconsistentMomentError(
+                f"The shape function gradients do not reproduce degree {self.order} at "
+                f"{where}: its moment matrix is singular (rank {int(rank[g])} of {m}) with "
+                f"support={self.support:g}, so the values are right but the gradients are "
+                f"not (error {gradient_error[0]:.2e} relative). This happens when "
+                f"particles sit exactly on their support's edge (box window, n = 2, c = 3 "
+                f"on a uniform grid: on the boundary). At this point {hint}.")
         raise InconsistentMomentError(
             f"Reproducing conditions of order {self.order} cannot be met at "
-            f"x = {np.array2string(x[g], precision=6)} (element {cells[g]} of the "
-            f"meshfree zone, {len(bad)} such points in all): it sees {nseen} "
+            f"{where}: it sees {nseen} "
             f"particle(s) and {nfe} FE node(s) for {m} monomial terms "
             f"(residual {resid[g]:.2e}) with support={self.support:g}. "
             f"At this point {hint}; alternatively lower the order, or use "
             f"boundary='interface' so that fewer nodes are FE nodes.")
 
-    def _smallest_working_support(self, x, cell):
+    def _working_support(self, x, cells, bad, cmin, gradient, tries=8):
+        """A round support (one decimal) >= ``cmin`` that works at all points
+        ``bad`` (at most 20000 of them tried), or None."""
+        pts = bad[np.linspace(0, len(bad) - 1, min(len(bad), 20000)).astype(np.int64)]
+        c = np.ceil(cmin * 10.0 - 1e-9) / 10.0
+        for _ in range(tries):
+            if self._consistent_with_support(x[pts], cells[pts], c, gradient).all():
+                return float(c)
+            c = np.ceil(c * 1.05 * 10.0) / 10.0
+        return None
+
+    def _smallest_working_support(self, x, cell, gradient=False):
         """Smallest normalized support at which one point is consistent."""
         for c in self.support * 1.05 ** np.arange(1, 60):
-            if self._consistent_with_support(x, cell, c):
+            if self._consistent_with_support(x[None, :], np.array([cell]), c, gradient)[0]:
                 return float(c)
         return None
 
-    def _consistent_with_support(self, x, cell, c):
-        cells = np.array([cell])
-        local = self.mapping.invF(x[:, None, None], tind=cells)[:, :, 0]
-        resid = self._moment_solution(x[None, :], cells, local, c, False)[-1]
-        return resid[0] <= CONSISTENCY_TOL
+    def _consistent_with_support(self, x, cells, c, gradient=False):
+        """Whether points ``x`` (npts, dim) in ``cells`` are consistent (and, with
+        ``gradient``, reproduce gradients) with normalized support ``c``."""
+        cells = np.asarray(cells, dtype=np.int64)
+        local = self._local_coordinates(x.T, cells)
+        out = self._moment_solution(x, cells, local, c, gradient)
+        ok = out[8] <= CONSISTENCY_TOL
+        if gradient and self.order > 0:
+            pts = np.arange(len(x))
+            err = self._gradient_errors(x, cells, out[0], out[1], out[3], out[4], out[5],
+                                        out[7], pts)
+            ok &= err <= GRADIENT_TOL
+        return ok
+
+    def _local_coordinates(self, x, cells):
+        """Reference coordinates (dim, npts) of points ``x`` (dim, npts) in
+        ``cells``: :func:`~skfem_meshfree.checks.inverse_map`, relative to each
+        cell (translation and scale invariant)."""
+        X = inverse_map(self.mesh, self.scalar_elem, x, cells)
+        bad = np.nonzero(np.isnan(X).any(axis=0))[0]
+        if len(bad):
+            g = bad[0]
+            raise ValueError(
+                f"{len(bad)} point(s) could not be mapped to their element, e.g. x = "
+                f"{np.array2string(np.asarray(x)[:, g], precision=6)} in element "
+                f"{int(cells[g])}: the point lies far outside it or the element is "
+                "strongly distorted.")
+        return X
 
     def _set_layout(self, loc_nodes, V, G, counts):
         nd = self.dofs.nodal_dofs  # (ncomp, nnodes)
@@ -453,10 +625,13 @@ class MeshfreeBasis(AbstractBasis):
         Raises
         ------
         ValueError
-            If a point lies outside the meshfree zone.
+            If a point lies outside the meshfree zone, or ``x`` is not
+            (dim, npts) or not finite.
         """
-        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        x = self._as_points(x, "locate")
         npts = x.shape[1]
+        if len(self.tind) == 0:
+            raise ValueError("locate: the meshfree zone is empty, no point lies in it.")
         if not hasattr(self, "_centroid_tree"):
             from scipy.spatial import cKDTree
             c = self.mesh.p[:, self.mesh.t[:, self.tind]].mean(axis=1)
@@ -496,17 +671,9 @@ class MeshfreeBasis(AbstractBasis):
         inbox = np.all((xr >= lo - pad) & (xr <= hi + pad), axis=0)
         X = np.full((dim, npts * k), np.nan)
         idx = np.nonzero(inbox)[0]
-        if len(idx):
-            try:
-                X[:, idx] = self.mapping.invF(xr[:, idx, None],
-                                              tind=cand.ravel()[idx])[:, :, 0]
-            except Exception:  # Newton failure on a distorted cell: one by one
-                for i in idx:
-                    try:
-                        X[:, i] = self.mapping.invF(xr[:, [i], None],
-                                                    tind=cand.ravel()[[i]])[:, 0, 0]
-                    except Exception:
-                        pass
+        if len(idx):  # NaN where Newton does not converge (not in that cell)
+            X[:, idx] = inverse_map(self.mesh, self.scalar_elem, xr[:, idx],
+                                    cand.ravel()[idx])
         if self.mesh.refdom.nnodes == dim + 1:  # simplex: barycentric margin
             margin = np.minimum(X.min(axis=0), 1.0 - X.sum(axis=0))
         else:  # [0, 1]^d
@@ -516,6 +683,21 @@ class MeshfreeBasis(AbstractBasis):
         rows = np.arange(npts)
         Xb = X.reshape(dim, npts, k)[:, rows, best]
         return cand[rows, best], Xb, margin[rows, best]
+
+    def _as_points(self, x, who):
+        """``x`` as a finite float array of shape (dim, npts), or a clear error."""
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        dim = self.mesh.dim()
+        if x.ndim != 2 or x.shape[0] != dim:
+            hint = ("; it looks like (npts, dim): pass x.T" if x.ndim == 2
+                    and x.shape[1] == dim else "")
+            raise ValueError(f"{who}: points x must have shape (dim, npts) = ({dim}, npts), "
+                             f"got {x.shape}{hint}.")
+        bad = np.nonzero(~np.all(np.isfinite(x), axis=0))[0]
+        if len(bad):
+            raise ValueError(f"{who}: point {bad[0]} is not finite "
+                             f"({np.array2string(x[:, bad[0]])}).")
+        return x
 
     def _csr_at(self, x, cells, local, gradient=False):
         """Scalar shape functions at points as (values, gradients) CSR matrices
@@ -554,15 +736,29 @@ class MeshfreeBasis(AbstractBasis):
         gradients : list of csr_matrix
             One matrix like ``values`` per coordinate direction.
         """
-        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        x = self._as_points(x, "evaluate")
         if cells is None:
             cells, local = self.locate(x)
         else:
-            cells = np.asarray(cells, dtype=np.int64)
+            cells = np.asarray(cells, dtype=np.int64).ravel()
+            if cells.shape != (x.shape[1],):
+                raise ValueError(f"evaluate: cells must name one element per point "
+                                 f"({x.shape[1]}), got {cells.shape[0]}.")
             if not np.all(np.isin(cells, self.tind)):
                 raise ValueError("evaluate: every cell must be an element of the "
                                  "meshfree zone.")
-            local = self.mapping.invF(x[:, :, None], tind=cells)[:, :, 0]
+            local = inverse_map(self.mesh, self.scalar_elem, x, cells)
+            if self.mesh.refdom.nnodes == x.shape[0] + 1:
+                margin = np.minimum(local.min(axis=0), 1.0 - local.sum(axis=0))
+            else:
+                margin = np.minimum(local.min(axis=0), (1.0 - local).min(axis=0))
+            out = np.nonzero(~(margin >= -1e-9))[0]
+            if len(out):
+                g = out[0]
+                raise ValueError(
+                    f"evaluate: point {g} (x = {np.array2string(x[:, g], precision=6)}) "
+                    f"does not lie in its given element {cells[g]} ({len(out)} such "
+                    "point(s)); leave cells=None to search for the elements.")
         return self._csr_at(x, cells, local, gradient=True)
 
     def probes(self, x):
@@ -572,7 +768,7 @@ class MeshfreeBasis(AbstractBasis):
         :meth:`skfem.CellBasis.probes` (vector elements: rows component by
         component).
         """
-        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        x = self._as_points(x, "probes")
         cells, local = self.locate(x)
         return self._expand_components(self._csr_at(x, cells, local))
 
@@ -585,19 +781,25 @@ class MeshfreeBasis(AbstractBasis):
 
     def point_source(self, x):
         """Right-hand side of a unit point source at ``x`` (dim,)."""
-        return self.probes(np.asarray(x, dtype=np.float64)[:, None]).toarray()[0]
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self.mesh.dim(),):
+            raise ValueError(f"point_source: x must be one point of shape "
+                             f"({self.mesh.dim()},), got {x.shape}.")
+        return self.probes(x[:, None]).toarray()[0]
 
     # -- nodal values, eq. (13) -------------------------------------------------
 
     def _node_cells(self, nodes):
-        """A zone element containing each node, and the node's local coordinates."""
+        """A zone element containing each node, and the node's local coordinates
+        (exactly its reference vertex: no inverse mapping)."""
         t = self.mesh.t[:, self.tind]
         cell_of = np.full(self.mesh.nvertices, -1, dtype=np.int64)
+        vertex_of = np.full(self.mesh.nvertices, -1, dtype=np.int64)
         for k in range(t.shape[0]):
             cell_of[t[k]] = self.tind
+            vertex_of[t[k]] = k
         cells = cell_of[nodes]
-        local = self.mapping.invF(self.mesh.p[:, nodes][:, :, None],
-                                  tind=cells)[:, :, 0]
+        local = self.mesh.init_refdom().p[:, vertex_of[nodes]].astype(np.float64)
         return cells, local
 
     def nodal_matrix(self):
@@ -630,12 +832,24 @@ class MeshfreeBasis(AbstractBasis):
 
         FE-node and out-of-zone DOFs pass through unchanged.
         """
-        return self.nodal_matrix() @ np.asarray(d)
+        d = np.asarray(d)
+        if d.ndim == 0 or d.shape[0] != self.N:
+            raise ValueError(f"nodal_values: d must be a coefficient vector of length "
+                             f"N = {self.N} (the basis' DOFs), got shape {d.shape}.")
+        return self.nodal_matrix() @ d
 
     def coefficients(self, u):
         r"""Coefficients ``d`` with nodal values ``u``: :math:`d = A^{-1}\hat{u}`."""
         from scipy.sparse.linalg import spsolve
         u = np.asarray(u, dtype=np.float64)
+        if u.shape != (self.N,):
+            raise ValueError(f"coefficients: u must be a vector of nodal values of length "
+                             f"N = {self.N} (the basis' DOFs), got shape {u.shape}.")
+        bad = np.nonzero(~np.isfinite(u))[0]
+        if len(bad):
+            raise ValueError(f"coefficients: u[{bad[0]}] = {u[bad[0]]} is not finite "
+                             f"({len(bad)} such value(s)); every nodal value enters "
+                             "every coefficient, so one NaN would make all of them NaN.")
         A = self.nodal_matrix()
         nd = self.dofs.nodal_dofs
         P = np.concatenate([nd[c][self.particles] for c in range(self.ncomp)])

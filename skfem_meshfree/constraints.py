@@ -22,13 +22,22 @@ from scipy.sparse.linalg import splu
 
 
 def _flatten(D):
+    """DOF indices of ``D`` as one int64 array; empty containers mean none."""
+    if D is None:
+        return np.zeros(0, dtype=np.int64)
     if isinstance(D, dict):
-        return np.concatenate([_flatten(v) for v in D.values()])
+        return _concat([_flatten(v) for v in D.values()])
     if hasattr(D, "flatten") and not isinstance(D, np.ndarray):
         return np.asarray(D.flatten())
     if isinstance(D, (list, tuple)):
-        return np.concatenate([_flatten(v) for v in D])
+        if all(np.isscalar(v) for v in D):
+            return np.asarray(D, dtype=np.int64).ravel()
+        return _concat([_flatten(v) for v in D])
     return np.asarray(D).ravel()
+
+
+def _concat(parts):
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
 def condense_nodal(A, b, basis, D, x=None):
@@ -72,7 +81,15 @@ def condense_nodal(A, b, basis, D, x=None):
     True
     """
     N = A.shape[0]
-    D = np.unique(_flatten(D).astype(np.int64))
+    D = _flatten(D)
+    if len(D) and not (np.issubdtype(D.dtype, np.integer) or D.dtype == bool):
+        raise ValueError(f"D must hold integer DOF indices (or a boolean mask of length "
+                         f"{N}), got dtype {D.dtype}.")
+    if D.dtype == bool:
+        if len(D) != N:
+            raise ValueError(f"A boolean mask D needs one entry per DOF ({N}), got {len(D)}.")
+        D = np.flatnonzero(D)
+    D = np.unique(D.astype(np.int64))
     if len(D) and (D.min() < 0 or D.max() >= N):
         raise ValueError(f"DOF indices in D must lie in [0, {N}).")
     x = np.zeros(N) if x is None else np.asarray(x, dtype=np.float64)

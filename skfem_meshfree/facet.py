@@ -99,7 +99,8 @@ class MeshfreeFacetBasis(MeshfreeBasis):
         nq = self.X.shape[1]
         if len(find):
             x = self.mapping.G(self.X, find=find)  # (dim, nf, nq)
-            Y = self.mapping.invF(x, tind=tind)
+            Y = basis._local_coordinates(x.reshape(dim, -1), np.repeat(tind, nq))
+            Y = Y.reshape(dim, len(find), nq)
             self.normals = DiscreteField(self.mapping.normals(Y, tind, find, mesh.t2f))
             ptr, nodes, val, grad = basis._evaluate(
                 np.ascontiguousarray(x.reshape(dim, -1).T), np.repeat(tind, nq),

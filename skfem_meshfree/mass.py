@@ -21,12 +21,36 @@ True
 >>> bool(np.allclose(consistent_mass(mf) @ np.ones(mf.N), lumped_mass(mf)))
 True
 """
+import numpy as np
 import skfem
 from skfem.helpers import dot
 
 
+def _check_rho(r, where):
+    try:
+        r = np.asarray(r, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"rho must be a positive number or a callable of x, got "
+                         f"{r!r}.") from None
+    ok = np.isfinite(r) & (r > 0)
+    if not np.all(ok):
+        raise ValueError(f"rho must be a positive, finite density{where}; got "
+                         f"{r[~ok].ravel()[0]:g}: a zero or negative density gives zero "
+                         "or negative masses.")
+    return r
+
+
+def _checked_rho(rho):
+    """``rho`` (a number or a callable), checked now if it is a number."""
+    if not callable(rho):
+        _check_rho(rho, "")
+    return rho
+
+
 def _rho_at(rho, w):
-    return rho(w.x) if callable(rho) else rho
+    if callable(rho):
+        return _check_rho(rho(w.x), " at every integration point")
+    return rho
 
 
 def _bases(basis):
@@ -46,12 +70,14 @@ def consistent_mass(basis, rho=1.0):
         Any scikit-fem basis, a :class:`~skfem_meshfree.MeshfreeBasis`, or a
         list of them on one mesh (the sum is returned).
     rho : float or callable
-        Density, a number or a function of the coordinates ``x`` (dim, ...).
+        Density, a number or a function of the coordinates ``x`` (dim, ...);
+        it must be positive (a ValueError says so otherwise).
 
     Returns
     -------
     scipy.sparse.csr_matrix
     """
+    rho = _checked_rho(rho)
     if _is_vector(basis):
         form = skfem.BilinearForm(lambda u, v, w: _rho_at(rho, w) * dot(u, v))
     else:
@@ -63,8 +89,10 @@ def lumped_mass(basis, rho=1.0):
     r"""Row-sum lumped mass, eq. (19): :math:`M_I = \int \rho \Psi_I`.
 
     Returns the diagonal as a vector of length N (for vector fields, each
-    component's DOFs get the integral of their scalar function).
+    component's DOFs get the integral of their scalar function).  ``rho``
+    (number or callable of ``x``) must be positive: a ValueError says so.
     """
+    rho = _checked_rho(rho)
     if _is_vector(basis):
         nc = _bases(basis)[0].elem.dim
         form = skfem.LinearForm(

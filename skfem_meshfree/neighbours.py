@@ -3,6 +3,8 @@
 Kernels are Lagrangian: supports and neighbour lists are built once, in the
 reference configuration, with :class:`scipy.spatial.cKDTree`.
 """
+import os
+
 import numba
 import numpy as np
 from scipy.spatial import cKDTree
@@ -13,6 +15,36 @@ from scipy.spatial import cKDTree
 #: keep particles whose window there is ~1e-30, which double the local
 #: functions of smoothed schemes for nothing.
 EDGE_TOL = 1e-9
+
+#: Memory (bytes) that the neighbour lists of one search and the shape
+#: functions built on them may take; None: half the physical memory.
+MEMORY_LIMIT = None
+#: Bytes per point-particle pair downstream of the search (neighbour index,
+#: value, gradient and their merged copies), per dimension ``d``: 8 (4 + 2 d).
+#: Bytes per candidate (cell, particle) pair of the search itself: 48.
+CANDIDATE_BYTES = 48
+
+
+class SupportTooLargeError(ValueError):
+    """The neighbour lists of the requested support would not fit in memory.
+
+    ``estimate`` (bytes), ``pairs`` (point-particle pairs) and ``limit``
+    (bytes) hold the figures of the message.
+    """
+
+    def __init__(self, message, estimate=None, pairs=None, limit=None):
+        super().__init__(message)
+        self.estimate, self.pairs, self.limit = estimate, pairs, limit
+
+
+def memory_limit():
+    """:data:`MEMORY_LIMIT`, or half the physical memory (8 GB if unknown)."""
+    if MEMORY_LIMIT is not None:
+        return float(MEMORY_LIMIT)
+    try:
+        return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):  # pragma: no cover - not POSIX
+        return 8e9
 
 
 def mesh_edges(mesh):
@@ -159,15 +191,16 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     npart = len(xp)
     if npart == 0 or npts == 0:
         return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    present = np.zeros(mesh.nelements, dtype=bool)  # distinct cells without sorting
-    present[cells] = True
-    ucells = np.flatnonzero(present)
-    cell_slot = (np.cumsum(present) - 1)[cells]
-    pv = mesh.p[:, mesh.t[:, ucells]]  # (dim, nv, nc)
-    lo, hi = pv.min(axis=1), pv.max(axis=1)
-    centre = 0.5 * (lo + hi)
-    half = (0.5 * (hi - lo)).T  # (nc, dim)
-    reach = np.linalg.norm(half, axis=1) if spherical else half.max(axis=1)
+    ucells, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical)
+    ncand, npairs, nbytes = _estimate(npts, cell_slot, centre, reach, xp, ap, spherical)
+    limit = memory_limit()
+    if nbytes > limit:
+        raise SupportTooLargeError(
+            f"The neighbour lists of this support would take about {nbytes / 1e9:.3g} GB "
+            f"({npairs:.3g} point-particle pairs for {npts} points, {npairs / npts:.0f} "
+            f"particles per point), above the limit of {limit / 1e9:.3g} GB "
+            "(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); use a "
+            "smaller support.", estimate=nbytes, pairs=npairs, limit=limit)
     p = 2 if spherical else np.inf
     tree = cKDTree(centre.T)
     keys = []
@@ -186,3 +219,47 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
                               cell_slot.astype(np.int64).ravel(), cptr, cand,
                               np.ascontiguousarray(xp, dtype=np.float64),
                               np.ascontiguousarray(ap, dtype=np.float64), bool(spherical))
+
+
+def _cell_boxes(mesh, cells, spherical):
+    """Distinct cells, the slot of each point's cell, their bounding-box
+    centres (dim, nc) and reach (half diagonal or half width)."""
+    present = np.zeros(mesh.nelements, dtype=bool)  # distinct cells without sorting
+    present[cells] = True
+    ucells = np.flatnonzero(present)
+    cell_slot = (np.cumsum(present) - 1)[cells]
+    pv = mesh.p[:, mesh.t[:, ucells]]  # (dim, nv, nc)
+    lo, hi = pv.min(axis=1), pv.max(axis=1)
+    centre = 0.5 * (lo + hi)
+    half = (0.5 * (hi - lo)).T  # (nc, dim)
+    reach = np.linalg.norm(half, axis=1) if spherical else half.max(axis=1)
+    return ucells, cell_slot, centre, reach
+
+
+def _estimate(npts, cell_slot, centre, reach, xp, ap, spherical, sample=1000):
+    """Estimated candidate pairs, point-particle pairs and bytes of
+    :func:`find_neighbours_in_cells`, from ball counts around at most
+    ``sample`` cells (an upper bound: each group counts at its largest radius)."""
+    nc, dim = centre.shape[1], centre.shape[0]
+    w = np.bincount(cell_slot, minlength=nc).astype(np.float64)  # points per cell
+    idx = np.unique(np.linspace(0, nc - 1, min(nc, sample)).astype(np.int64))
+    p = 2 if spherical else np.inf
+    counts = np.zeros(len(idx))
+    for grp in _support_groups(ap):
+        sub = cKDTree(xp[grp])
+        counts += sub.query_ball_point(centre[:, idx].T, float(ap[grp].max() + reach.max()),
+                                       p=p, return_length=True)
+    ncand = counts.mean() * nc
+    ws = w[idx].sum()
+    npairs = (w[idx] * counts).sum() / ws * npts if ws > 0 else 0.0
+    nbytes = npairs * 8.0 * (4 + 2 * dim) + ncand * CANDIDATE_BYTES
+    return float(ncand), float(npairs), float(nbytes)
+
+
+def estimate_neighbour_memory(x, cells, mesh, xp, ap, spherical=False):
+    """Estimated bytes of :func:`find_neighbours_in_cells` (and what is built
+    on its pairs) for these arguments, without searching."""
+    if len(xp) == 0 or len(x) == 0:
+        return 0.0
+    _, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical)
+    return _estimate(len(x), cell_slot, centre, reach, xp, ap, spherical)[2]

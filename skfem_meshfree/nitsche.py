@@ -38,15 +38,29 @@ Examples
 >>> bool(np.abs(mf.nodal_values(u) - g(m.p)).max() < 1e-10)
 True
 """
+import numpy as np
 from skfem import BilinearForm, LinearForm
 from skfem.helpers import dot, eye, grad, mul, sym_grad, trace
 
 BETA = 100.0
 
 
+def _beta(beta):
+    """``beta`` as a float, refusing values that make the Nitsche terms indefinite."""
+    try:
+        b = float(beta)
+    except (TypeError, ValueError):
+        b = float("nan")
+    if not np.isfinite(b) or b <= 0:
+        raise ValueError(f"beta={beta!r}: the Nitsche penalty must be a positive number "
+                         f"above the basis' inverse-inequality constant (default {BETA:g}; "
+                         "10-1000 work, README); beta <= 0 makes the system indefinite.")
+    return b
+
+
 def nitsche_laplace(beta=BETA):
     """Bilinear Nitsche terms for the Laplacian (assemble on facet bases)."""
-    beta = float(beta)
+    beta = _beta(beta)
 
     @BilinearForm
     def nitsche_laplace(u, v, w):
@@ -58,7 +72,7 @@ def nitsche_laplace(beta=BETA):
 
 def nitsche_laplace_load(g, beta=BETA):
     """Load of :func:`nitsche_laplace` for the boundary values ``g(x)``."""
-    beta = float(beta)
+    beta = _beta(beta)
 
     @LinearForm
     def nitsche_laplace_load(v, w):
@@ -75,7 +89,7 @@ def _stress(u, lam, mu):
 
 def nitsche_elasticity(lam, mu, beta=BETA):
     """Bilinear Nitsche terms for linear elasticity (Lamé parameters)."""
-    beta = float(beta)
+    beta = _beta(beta)
     k = lam + 2.0 * mu
 
     @BilinearForm
@@ -90,7 +104,7 @@ def nitsche_elasticity(lam, mu, beta=BETA):
 def nitsche_elasticity_load(g, lam, mu, beta=BETA):
     """Load of :func:`nitsche_elasticity` for boundary displacements ``g(x)``
     (returns an array ``(dim, ...)``)."""
-    beta = float(beta)
+    beta = _beta(beta)
     k = lam + 2.0 * mu
 
     @LinearForm

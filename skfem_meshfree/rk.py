@@ -217,6 +217,13 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
     2. after M c = b: values, and r_k = M_{,k} c accumulated pair by pair
        (O(m) per pair instead of forming M_{,k});
     3. after M c_{,k} = b_{,k} - r_k: gradients.
+
+    :func:`_values_2d_linear` implements the same eq. (4) for values only in 2D,
+    n = 1, box window; the two are kept equal by
+    ``tests/test_rk.py::test_2d_linear_values_path_equals_the_general_kernel``.
+    Both exist because this kernel is the general one (any dimension, order,
+    window, gradients) and the unrolled one is about 2.5x faster than it on the
+    value-only points that dominate the smoothed schemes (SCNI, LBI).
     """
     npts, dim = x.shape
     m = exps.shape[0]
@@ -343,7 +350,14 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
                       psi, rank, resid):
     """Eq. (4), values only, 2D, n = 1, box window: :func:`_coupled_kernel`
     with the monomials (1, s_x, s_y) and the window written out (the
-    smoothed schemes evaluate most of their points this way)."""
+    smoothed schemes evaluate most of their points this way).
+
+    Both this and :func:`_coupled_kernel` implement eq. (4); they are kept equal
+    by ``tests/test_rk.py::test_2d_linear_values_path_equals_the_general_kernel``.
+    Both exist because the general kernel serves every dimension, order, window
+    and the gradients, while this unrolled one is about 2.5x faster than it
+    (values only) on the points of the smoothed schemes' cell sides.
+    """
     npts = x.shape[0]
     maxn = _max_row_length(ptr)
     Wv = np.empty(maxn)
@@ -471,17 +485,4 @@ def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
         _coupled_kernel(*common, np.ascontiguousarray(dphi, dtype=f8).reshape(-1, dim),
                         exps, int(kind), bool(spherical), bool(gradient), float(tol),
                         psi, dpsi, rank, resid)
-    return psi, dpsi, rank, resid
-    _coupled_kernel(x, np.ascontiguousarray(scale, dtype=np.float64),
-                    np.ascontiguousarray(ptr, dtype=np.int64),
-                    np.ascontiguousarray(nbr, dtype=np.int64),
-                    np.ascontiguousarray(xp, dtype=np.float64),
-                    np.ascontiguousarray(ap, dtype=np.float64),
-                    np.ascontiguousarray(fptr, dtype=np.int64),
-                    np.ascontiguousarray(fnod, dtype=np.int64),
-                    np.ascontiguousarray(xf, dtype=np.float64).reshape(-1, dim),
-                    np.ascontiguousarray(phi, dtype=np.float64),
-                    np.ascontiguousarray(dphi, dtype=np.float64).reshape(-1, dim),
-                    exps, int(kind), bool(spherical), bool(gradient), float(tol),
-                    psi, dpsi, rank, resid)
     return psi, dpsi, rank, resid

@@ -1,6 +1,11 @@
-"""Shared mesh builders and point samplers for the tests."""
+"""Shared mesh builders, point samplers and the example loader for the tests."""
+import sys
+from pathlib import Path
+
 import numpy as np
 import skfem
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 MESHES = {
     "line": (skfem.MeshLine1, skfem.ElementLineP1),
@@ -61,3 +66,14 @@ def random_points(basis, n, seed=0):
     return x, cells
 
 
+
+
+def load_example(name):
+    """``examples/<name>.py`` as a fresh module, by ``examples/problems.py``'s
+    ``load_example`` (the one loader of the example scripts)."""
+    sys.path.insert(0, str(EXAMPLES))  # the examples are scripts, not a package
+    try:
+        from problems import load_example as load
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    return load(name)

@@ -7,16 +7,12 @@ side, ``segment_points=1``: 2.04 / 2.33, 2.19 / 2.08, 2.13 / 1.13).  Timoshenko 
 (64 x 16 ... 512 x 128 cells) and plate with a hole in the slow tests; the
 README has the figures.
 """
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-SPEC = importlib.util.spec_from_file_location(
-    "problems", Path(__file__).resolve().parents[1] / "examples" / "problems.py")
-P = importlib.util.module_from_spec(SPEC)
-SPEC.loader.exec_module(P)
+from .helpers import load_example
+
+P = load_example("problems")
 
 NS = (8, 16, 32, 64)
 H = [1.0 / n for n in NS]

@@ -1,17 +1,8 @@
 """The examples run and give what they claim."""
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from .helpers import EXAMPLES
+from .helpers import load_example as load
 
 
 def test_quickstart(tmp_path):

@@ -10,19 +10,15 @@ Margins: each bound sits at least 20% away from the measured value (k = 1
 lumped, 0.016 against 2%, is the tightest), so a real change of the method
 trips them and round-off does not.
 """
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import skfem
 
 from skfem_meshfree import InconsistentMomentError, MeshfreeBasis
 
-SPEC = importlib.util.spec_from_file_location(
-    "helmholtz_1d", Path(__file__).resolve().parents[1] / "examples" / "helmholtz_1d.py")
-hh = importlib.util.module_from_spec(SPEC)
-SPEC.loader.exec_module(hh)
+from .helpers import load_example
+
+hh = load_example("helmholtz_1d")
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,6 @@ c = 3.  Scalar Laplacian, 21 x 21, c = 2: no eigenvalue below 0.9 pi^2 for
 Gauss, LBI *and* SCNI here (METHOD.md's SCNI prototype showed about 20; ours
 does not reproduce that, see the README).
 """
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.linalg as sl
@@ -22,10 +19,9 @@ from skfem.models.poisson import laplace
 from skfem_meshfree import MeshfreeBasis
 from skfem_meshfree.mass import consistent_mass
 
-SPEC = importlib.util.spec_from_file_location(
-    "stability", Path(__file__).resolve().parents[1] / "examples" / "stability.py")
-stab = importlib.util.module_from_spec(SPEC)
-SPEC.loader.exec_module(stab)
+from .helpers import load_example
+
+stab = load_example("stability")
 
 
 def check_lbi(n, order, c, segment_points=2):

@@ -23,9 +23,9 @@ Examples
 >>> model.fix(fe.get_dofs(lambda x: x[0] == 0.0).all(), displacement=0.0)
 >>> v = np.zeros(fe.N); v[fe.nodal_dofs[0]] = 1e-3 * m.p[0]
 >>> model.set_initial_velocity(v)
->>> r = model.run(1.0, progress=False)
->>> bool(r.energy["balance"].max() < 1e-3)
-True
+>>> r = model.run(20.0, progress=False)
+>>> r.steps, bool(r.energy["balance"].max() < 0.02)   # 44 steps: coarse, 1.5% at most
+(44, True)
 """
 import logging
 import time as _time
@@ -330,7 +330,6 @@ class Model:
         self.fixed[node, comp] = True
         if kind == "displacement":
             self.d[node, comp] = pr.at(self.t)
-        return pr
 
     def add_force(self, f, amplitude=None):
         """An external load ``f`` (a global vector of length N) times

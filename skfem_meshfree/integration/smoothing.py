@@ -53,6 +53,8 @@ def segment_rule(npoints):
     (METHOD.md) also integrate the quadratics of n = 2 exactly.
     """
     try:
+        if isinstance(npoints, (bool, np.bool_)) or npoints not in SEGMENT_RULES:
+            raise KeyError(npoints)  # 1.5 is refused, not truncated to 1
         return SEGMENT_RULES[int(npoints)]
     except (KeyError, TypeError, ValueError):
         raise ValueError(f"segment_points={npoints!r}; use 2 (the 2-point Gauss "

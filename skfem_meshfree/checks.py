@@ -1,0 +1,338 @@
+"""Input checks of a meshfree zone and translation/scale invariant point location.
+
+- :func:`zone_elements`: the zone's element indices from what ``CellBasis``
+  takes (indices, boolean mask, subdomain name, callable, a list of those),
+  refusing what would silently give another zone (a mask cast to integers,
+  duplicated or out-of-range indices, an empty selection by accident).
+- :func:`check_zone_mesh`: non-finite coordinates, coincident nodes (an
+  unmerged seam), zero-measure and tangled (folded) elements of the zone, each
+  named (:class:`InvalidMeshError`).
+- :func:`inverse_map`: reference coordinates of points in given cells, by
+  Newton's method in coordinates relative to the cell (shifted by its first
+  vertex, scaled by its diameter), so that location does not depend on where
+  the mesh sits or on its units (scikit-fem's ``invF`` has an absolute
+  tolerance).
+"""
+import numbers
+
+import numpy as np
+
+
+class InvalidMeshError(ValueError):
+    """The mesh of a meshfree zone cannot carry shape functions: non-finite
+    coordinates, coincident nodes, or zero-measure or tangled elements."""
+
+
+#: Elements whose (normalized) Jacobian determinant is below this are degenerate.
+DEGENERATE_TOL = 1e-10
+#: Nodes closer than this times the median edge length of the zone coincide.
+COINCIDENT_TOL = 1e-8
+
+_MEASURE = {1: "length", 2: "area", 3: "volume"}
+
+
+def _fmt(v):
+    return np.array2string(np.asarray(v, dtype=np.float64), precision=6)
+
+
+def zone_elements(mesh, elements):
+    """Element indices (int64, one-dimensional) of a zone given as ``elements``.
+
+    Accepts ``None`` (every element), an integer, an array or list of element
+    indices, a boolean mask with one entry per element, a subdomain name, a
+    callable of the element centres (``Mesh.elements_satisfying``), or a list of
+    names and callables (their union).  An explicitly empty index array (e.g.
+    ``np.array([], dtype=int)``) gives an empty zone; any other selection that
+    picks no element is refused, as are duplicated, negative and out-of-range
+    indices.
+    """
+    ne = mesh.nelements
+    if elements is None:
+        return np.arange(ne, dtype=np.int64)
+    if isinstance(elements, (bool, np.bool_)):
+        if elements:
+            return np.arange(ne, dtype=np.int64)
+        raise ValueError("elements=False selects no element; give element indices, a "
+                         "boolean mask, a subdomain name or a callable (None: the whole "
+                         "mesh).")
+    if isinstance(elements, str):
+        subs = mesh.subdomains or {}
+        if elements not in subs:
+            names = ", ".join(repr(k) for k in subs)
+            have = (f"the mesh's subdomains are {names}" if names
+                    else "the mesh has no subdomains")
+            raise ValueError(f"elements={elements!r}: no such subdomain; {have} "
+                             "(add some with mesh.with_subdomains).")
+        return _indices(np.asarray(subs[elements]), ne, f"subdomain {elements!r}",
+                        empty_ok=False)
+    if callable(elements):
+        return _indices(np.asarray(mesh.elements_satisfying(elements)), ne,
+                        "the callable elements", empty_ok=False)
+    if isinstance(elements, numbers.Integral):
+        return _indices(np.array([elements]), ne, f"elements={elements!r}", empty_ok=False)
+    if isinstance(elements, (set, frozenset)):
+        elements = sorted(elements)
+    if isinstance(elements, (list, tuple)):
+        if len(elements) == 0:
+            raise ValueError(f"elements={elements!r} selects no element; give element "
+                             "indices, a boolean mask, a subdomain name or a callable "
+                             "(None: the whole mesh; np.array([], dtype=int) for a "
+                             "deliberately empty zone).")
+        if all(isinstance(e, (numbers.Number, np.bool_)) for e in elements):
+            return _indices(np.asarray(elements), ne, "elements", empty_ok=False)
+        # a list of criteria: the union of what each selects
+        parts = [zone_elements(mesh, e) for e in elements]
+        return np.unique(np.concatenate(parts)).astype(np.int64)
+    if isinstance(elements, np.ndarray):
+        return _indices(elements, ne, "elements", empty_ok=True)
+    raise ValueError(f"elements of type {type(elements).__name__} is not understood; give "
+                     "None (the whole mesh), element indices, a boolean mask with one "
+                     "entry per element, a subdomain name or a callable of the element "
+                     "centres.")
+
+
+def _indices(arr, ne, what, empty_ok):
+    """Checked int64 element indices from an index array or a boolean mask."""
+    if arr.ndim != 1:
+        raise ValueError(f"{what}: expected a one-dimensional array of element indices "
+                         f"or a boolean mask of length {ne}, got shape {arr.shape}.")
+    if arr.dtype == bool:
+        if len(arr) != ne:
+            raise ValueError(f"{what}: a boolean mask needs one entry per element "
+                             f"({ne}), got {len(arr)}.")
+        idx = np.flatnonzero(arr).astype(np.int64)
+        if len(idx) == 0:
+            raise ValueError(f"{what}: the boolean mask selects no element (all False); "
+                             "pass np.array([], dtype=int) for a deliberately empty zone.")
+        return idx
+    if len(arr) == 0:
+        if empty_ok:
+            return np.zeros(0, dtype=np.int64)
+        raise ValueError(f"{what} selects no element; pass np.array([], dtype=int) for a "
+                         "deliberately empty zone.")
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"{what}: element indices must be integers (or a boolean mask), "
+                         f"got dtype {arr.dtype}.")
+    idx = arr.astype(np.int64)
+    if idx.min() < 0:
+        raise ValueError(f"{what}: negative element index {int(idx.min())}; indices count "
+                         f"from 0 to {ne - 1} (negative indices are not accepted).")
+    if idx.max() >= ne:
+        raise ValueError(f"{what}: element index {int(idx.max())} is out of range; the mesh "
+                         f"has {ne} elements (0 to {ne - 1}).")
+    uniq, counts = np.unique(idx, return_counts=True)
+    if len(uniq) < len(idx):
+        dup = uniq[counts > 1]
+        raise ValueError(f"{what}: element {int(dup[0])} is listed {int(counts.max())} "
+                         f"times ({len(dup)} duplicated index(es)); each element of the "
+                         "zone must appear once, e.g. pass np.unique(elements).")
+    return idx
+
+
+def _diameters(pv):
+    """Largest vertex distance of each cell, pv (dim, nv, ncells)."""
+    nv = pv.shape[1]
+    d = np.zeros(pv.shape[2])
+    for i in range(nv):
+        for j in range(i + 1, nv):
+            d = np.maximum(d, np.sqrt(((pv[:, i] - pv[:, j]) ** 2).sum(axis=0)))
+    return d
+
+
+def _reference_gradients(elem, X, nloc):
+    """Gradients of the element's ``nloc`` nodal functions at reference points
+    X (dim, npts): array (nloc, dim, npts)."""
+    return np.array([np.broadcast_to(np.asarray(elem.lbasis(X, k)[1], dtype=np.float64),
+                                     X.shape) for k in range(nloc)])
+
+
+def check_zone_mesh(mesh, elem, tind):
+    """Refuse zone meshes that would give wrong shape functions silently.
+
+    Checks, in this order: finite coordinates of the zone nodes; no two zone
+    nodes at the same place (an unmerged seam would be a hidden crack);
+    every zone element of nonzero measure and untangled (quadrilaterals and
+    hexahedra: the Jacobian determinant keeps one sign over the vertices and
+    the centre, so non-convex quadrilaterals are refused: LBI's patch test
+    fails on them); no two neighbouring simplices on the same
+    side of their shared facet (an inverted simplex: a fold).  Raises
+    :class:`InvalidMeshError` naming the node or element.
+    """
+    if len(tind) == 0:
+        return
+    dim = mesh.dim()
+    nodes = np.unique(mesh.t[:, tind])
+    p = mesh.p
+    bad = ~np.all(np.isfinite(p[:, nodes]), axis=0)
+    if bad.any():
+        n = nodes[bad][0]
+        raise InvalidMeshError(
+            f"node {n} of the meshfree zone has non-finite coordinates {_fmt(p[:, n])} "
+            f"({int(bad.sum())} such node(s)); fix the mesh's coordinates.")
+    pv = p[:, mesh.t[:, tind]]  # (dim, nv, ne)
+    diam = _diameters(pv)
+    _check_coincident(mesh, nodes, tind)
+    # Jacobians in coordinates relative to vertex 0 and scaled by the cell's
+    # diameter (O(1) for a well-shaped cell): simplices at a vertex (constant),
+    # quadrilaterals and hexahedra at their vertices (for a bilinear map the
+    # extremes; a reflex corner gives a negative one) and at the centre
+    nloc = mesh.t.shape[0]
+    ref = mesh.init_refdom().p
+    if nloc == dim + 1:
+        Xr = ref[:, :1]
+    else:
+        Xr = np.hstack([ref, np.full((dim, 1), 0.5)])
+    G = _reference_gradients(elem, Xr, nloc)  # (nloc, dim, nref)
+    safe = np.where(diam > 0, diam, 1.0)
+    q = (pv - pv[:, :1]) / safe  # (dim, nv, ne)
+    J = np.einsum("ive,vjk->ijek", q, G)  # (dim, dim, ne, nref)
+    det = np.linalg.det(np.moveaxis(J, (0, 1), (-2, -1)))  # (ne, nref)
+    det[diam == 0] = 0.0
+    big = np.abs(det).max(axis=1)
+    what = _MEASURE[dim]
+    zero = big <= DEGENERATE_TOL
+    if zero.any():
+        k = np.flatnonzero(zero)[0]
+        raise InvalidMeshError(
+            f"element {tind[k]} of the meshfree zone has zero {what} (nodes "
+            f"{mesh.t[:, tind[k]].tolist()} at {_fmt(pv[:, :, k].T)}; {int(zero.sum())} "
+            f"such element(s)); remove or repair degenerate elements.")
+    tangled = ((det.min(axis=1) < -DEGENERATE_TOL * big)
+               & (det.max(axis=1) > DEGENERATE_TOL * big))
+    if tangled.any():
+        k = np.flatnonzero(tangled)[0]
+        sgn = np.sign(det[k, -1] if nloc > dim + 1 else det[k].sum())
+        corner = int(np.argmin(sgn * det[k, :nloc]))
+        raise InvalidMeshError(
+            f"element {tind[k]} of the meshfree zone is tangled (folded): its Jacobian "
+            f"determinant changes sign inside it, at node {mesh.t[corner, tind[k]]} (nodes "
+            f"{mesh.t[:, tind[k]].tolist()}; {int(tangled.sum())} such element(s); a "
+            "non-convex quadrilateral folds at its reflex corner); untangle or remesh it.")
+    if nloc == dim + 1:  # simplices: no neighbour may overlap (exact test)
+        _check_folds(mesh, tind)
+
+
+def _check_coincident(mesh, nodes, tind):
+    from scipy.spatial import cKDTree
+
+    from .neighbours import mesh_edges
+    x = mesh.p[:, nodes].T
+    e = mesh_edges(mesh)
+    inzone = np.zeros(mesh.nvertices, dtype=bool)
+    inzone[nodes] = True
+    e = e[:, inzone[e[0]] & inzone[e[1]]]
+    length = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
+    scale = np.median(length) if len(length) else 0.0
+    if scale > 0:
+        pairs = cKDTree(x).query_pairs(COINCIDENT_TOL * scale, output_type="ndarray")
+    else:
+        pairs = np.zeros((0, 2), dtype=np.int64)
+    zero_edge = np.flatnonzero(length == 0)
+    if len(pairs) == 0 and len(zero_edge):
+        pairs = np.array([[np.searchsorted(nodes, e[0, zero_edge[0]]),
+                           np.searchsorted(nodes, e[1, zero_edge[0]])]])
+    if len(pairs):
+        a, b = sorted(nodes[pairs[0]].tolist())
+        raise InvalidMeshError(
+            f"nodes {a} and {b} of the meshfree zone coincide (x = {_fmt(mesh.p[:, a])}; "
+            f"{len(pairs)} such pair(s)): an unmerged seam is a hidden crack for "
+            "meshfree functions. Merge them (mesh.remove_duplicate_nodes()); cracks are "
+            "not supported inside a meshfree zone.")
+
+
+def _check_folds(mesh, tind):
+    """Two zone simplices sharing a facet must lie on its two sides (an
+    inverted simplex overlaps its neighbour: the mesh is folded)."""
+    dim = mesh.dim()
+    inzone = np.zeros(mesh.nelements, dtype=bool)
+    inzone[tind] = True
+    f2t = mesh.f2t
+    both = (f2t[1] >= 0) & inzone[f2t[0]] & inzone[np.maximum(f2t[1], 0)]
+    find = np.flatnonzero(both)
+    if len(find) == 0:
+        return
+    t0, t1 = f2t[0, find], f2t[1, find]
+    fp = mesh.p[:, mesh.facets[:, find]]  # (dim, nfv, nf)
+    f0 = fp.mean(axis=1)
+    if dim == 1:
+        n = np.ones((1, len(find)))
+    elif dim == 2:
+        d = fp[:, 1] - fp[:, 0]
+        n = np.array([d[1], -d[0]])
+    else:
+        u, v = fp[:, 1] - fp[:, 0], fp[:, 2] - fp[:, 0]
+        n = np.cross(u.T, v.T).T
+    n = n / np.maximum(np.linalg.norm(n, axis=0), np.finfo(float).tiny)
+    c = mesh.p[:, mesh.t].mean(axis=1)  # element centroids
+    s0 = (n * (c[:, t0] - f0)).sum(axis=0)
+    s1 = (n * (c[:, t1] - f0)).sum(axis=0)
+    fold = s0 * s1 > 0
+    if fold.any():
+        k = np.flatnonzero(fold)[0]
+        raise InvalidMeshError(
+            f"elements {t0[k]} and {t1[k]} of the meshfree zone lie on the same side of "
+            f"their shared facet (nodes {mesh.facets[:, find[k]].tolist()}): the mesh is "
+            f"folded (tangled) there ({int(fold.sum())} such facet(s)); untangle or "
+            "remesh it.")
+
+
+def inverse_map(mesh, elem, x, cells, maxiter=30):
+    """Reference coordinates of points ``x`` (dim, npts) in ``cells`` (npts,).
+
+    Newton's method on the element map written relative to the cell: vertices
+    and points are shifted by the cell's first vertex and divided by its
+    diameter, so the iteration, its tolerance and the result do not depend on
+    the mesh's position or units.  Affine cells converge in one step.
+
+    Returns
+    -------
+    X : ndarray, (dim, npts)
+        Reference coordinates, NaN where the iteration did not converge (a
+        point far outside a distorted cell).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    cells = np.asarray(cells, dtype=np.int64)
+    dim, npts = x.shape
+    ref = mesh.init_refdom().p
+    nloc = ref.shape[1]
+    X = np.repeat(ref.mean(axis=1)[:, None], npts, axis=1)
+    if npts == 0:
+        return X
+    pv = mesh.p[:, mesh.t[:, cells]]  # (dim, nv, npts)
+    p0 = pv[:, 0]
+    s = _diameters(pv)
+    s = np.where(s > 0, s, 1.0)
+    q = (pv - p0[:, None]) / s
+    y = (x - p0) / s
+    affine = nloc == dim + 1
+    active = np.arange(npts)
+    for _ in range(1 if affine else maxiter):
+        Xa = X[:, active]
+        F = np.zeros((dim, len(active)))
+        J = np.zeros((len(active), dim, dim))
+        for i in range(nloc):
+            phi, dphi = elem.lbasis(Xa, i)
+            qi = q[:, i, active]
+            F += qi * phi
+            J += qi.T[:, :, None] * np.broadcast_to(dphi, Xa.shape).T[:, None, :]
+        r = (y[:, active] - F).T  # (na, dim)
+        det = np.linalg.det(J)
+        ok = np.abs(det) > 1e-14
+        dX = np.full((len(active), dim), np.nan)
+        if ok.any():
+            dX[ok] = np.linalg.solve(J[ok], r[ok][:, :, None])[:, :, 0]
+        Xn = X[:, active] + dX.T
+        # keep iterates bounded: a point far outside is not in this cell anyway
+        X[:, active] = np.clip(Xn, -2.0, 3.0)
+        step = np.abs(dX).max(axis=1)
+        active = active[~(step < 1e-14) & np.isfinite(step)]
+        if len(active) == 0:
+            break
+    # accept converged points only: the residual of the relative map
+    F = np.zeros((dim, npts))
+    for i in range(nloc):
+        phi, _ = elem.lbasis(np.nan_to_num(X), i)
+        F += q[:, i] * phi
+    resid = np.abs(y - F).max(axis=0)
+    X[:, ~(resid < 1e-10)] = np.nan
+    return X
