@@ -17,6 +17,6 @@ from .neighbours import SupportTooLargeError
 
 __all__ = ["MeshfreeBasis", "MeshfreeFacetBasis", "InconsistentMomentError",
            "InvalidMeshError", "SupportTooLargeError", "Order2BoundaryWarning",
-           "InterfaceOrderWarning", "NonBilinearFormWarning", "MeshfreeDerivativeError", "condense_nodal",
-           "set_fast_assembly"]
+           "InterfaceOrderWarning", "NonBilinearFormWarning", "MeshfreeDerivativeError",
+           "condense_nodal", "set_fast_assembly"]
 __version__ = "0.1.0"
