@@ -4,6 +4,7 @@ Total Lagrangian, Lagrangian kernels, central differences with the row-sum
 lumped mass; finite-strain materials; energies, stable step, ParaView output.
 See :class:`Model` and the README section "Explicit dynamics".
 """
+from .contact import RigidCircle, RigidCylinder, RigidPlane, RigidPolyline, RigidSphere
 from .materials import (
     J2Plasticity,
     LinearElastic,
@@ -14,4 +15,5 @@ from .materials import (
 from .model import InvertedElementError, Model, Result, SimulationError, smooth_ramp
 
 __all__ = ["Model", "Result", "Material", "LinearElastic", "StVenantKirchhoff", "NeoHookean",
-           "J2Plasticity", "SimulationError", "InvertedElementError", "smooth_ramp"]
+           "J2Plasticity", "SimulationError", "InvertedElementError", "smooth_ramp",
+           "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline"]

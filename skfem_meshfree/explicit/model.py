@@ -97,6 +97,14 @@ class Result:
     stable_dt : list of (time, step, dt_crit)
         Every stable-step estimate of the run.
     wall_time : float
+    added_mass : float
+        Mass added by ``mass_scale``.
+    output : str or None
+    contact_force, tool_position : dict of ndarray, (nsamples, dim)
+        Per contact: the force on the tool and the tool's reference point.
+    contact_penetration : dict of float
+        Per contact: the largest penetration over the run, in units of the
+        node's element size h.
     """
 
     time: np.ndarray
@@ -115,6 +123,7 @@ class Result:
     output: str | None = None
     contact_force: dict = field(default_factory=dict)
     tool_position: dict = field(default_factory=dict)
+    contact_penetration: dict = field(default_factory=dict)
 
 
 def smooth_ramp(duration, value=1.0):
@@ -330,6 +339,32 @@ class Model:
         self.fixed[node, comp] = True
         if kind == "displacement":
             self.d[node, comp] = pr.at(self.t)
+
+    def add_contact(self, tool, nodes, friction=0.0, penalty=None, name="punch"):
+        r"""Penalty contact with Coulomb friction between a rigid ``tool`` and
+        FE-type mesh ``nodes`` (:mod:`.contact`).
+
+        Parameters
+        ----------
+        tool : RigidPlane, RigidCircle, RigidSphere, RigidCylinder or RigidPolyline
+        nodes : array of int
+            Mesh node indices on the boundary (not particles).
+        friction : float
+            Coulomb coefficient :math:`\mu`.
+        penalty : float, optional
+            The factor :math:`\beta` of the penalty :math:`\beta(\lambda +
+            2\mu) A_I / h_I` per node (default 0.1).
+        name : str
+            Key of :attr:`Result.contact_force`, :attr:`Result.tool_position`
+            and :attr:`Result.contact_penetration`.
+        """
+        from .contact import Contact
+        if any(c.name == name for c in self.contacts):
+            raise ValueError(f"add_contact: a contact named {name!r} exists already.")
+        ct = Contact(self, tool, nodes, friction, penalty, name)
+        self.contacts.append(ct)
+        self._ritz = None
+        return ct
 
     def add_force(self, f, amplitude=None):
         """An external load ``f`` (a global vector of length N) times
@@ -668,7 +703,8 @@ class Model:
                 wall_time=_time.perf_counter() - t0, added_mass=self.added_mass,
                 output=None if output is None else str(output),
                 contact_force={k: np.array(v) for k, v in cforce.items()},
-                tool_position={k: np.array(v) for k, v in cpos.items()})
+                tool_position={k: np.array(v) for k, v in cpos.items()},
+                contact_penetration={ct.name: ct.max_penetration for ct in self.contacts})
 
         vfull = self.vel.copy()
         emax = 0.0
