@@ -26,6 +26,8 @@ The forces enter the balance as the contact work (normal penalty energy and
 friction dissipation, and the tool's work); the stable step counts the
 penalty springs.
 """
+import time as _time
+
 import numpy as np
 
 __all__ = ["RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline"]
@@ -241,6 +243,7 @@ class Contact:
         self.tool_prev = tool.offset.copy()
         self.force_on_tool = np.zeros(dim)
         self.max_penetration = 0.0  # over h
+        self.seconds = 0.0  # wall time spent in add_force
 
     def add_force(self, model, t, dt, f):
         """Contact forces at time t into f (nnodes, dim); updates the friction
@@ -273,6 +276,7 @@ class Contact:
         self.force_on_tool = -fc.sum(axis=0)
         if on.any():
             self.max_penetration = max(self.max_penetration, float((pen / self.h).max()))
+        self.seconds += _time.perf_counter() - t0
 
     def stiffness_times(self, model, v):
         """Penalty springs times v (nnodes, dim), isotropic (an upper bound of

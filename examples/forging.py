@@ -1,0 +1,286 @@
+"""The paper's forging example (figures 4-6): a rigid cylindrical punch into a block.
+
+Our set-up (the paper's figure 4 is not available; these are our assumptions,
+after issue 11 and METHOD.md): plane strain, half model (x >= 0), work piece
+0 <= x <= 2.0 in, 0 <= y <= 1.5 in; a rigid circular punch, R = 0.5 in,
+centred on x = 0, starting tangent to the top face, stroke 0.8 in; u_x = 0 at
+x = 0 (symmetry); a smooth anvil (u_y = 0) at y = 0; rho = 1e-2 lbf s^2/in^4,
+E = 6.825e7 psi, nu = 0.3, J2 perfectly plastic, sigma_y = 6000 psi; Coulomb
+friction 0.2 between punch and block (the paper's values).  Q1 meshes
+40 x 30 or 80 x 60.  Coupled model: meshfree (n = 1, c = 2, LBI,
+``boundary="fe"``) over 0 <= x <= 1.0, the full height (the column under and
+beside the punch, where the FE mesh distorts), FE Q1 beyond, F-bar in both.
+Contact on every top-face node with x <= 1.5 in (past 0.5 in the punch's
+flanks meet the material that flows up beside it).
+
+Time scaling: the paper's 0.01 in/s would need about 1e8 explicit steps; the
+punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
+0.05 in of stroke and keeps it.  The run is quasi-static when the kinetic
+energy stays below 1% of the internal energy after the ramp and two speeds give
+the same force-stroke curve (``--speeds 25 40``); both are reported.
+
+Runs FE-only (until its mesh tangles: ``InvertedElementError``, or to the full
+stroke) and coupled (to the full stroke); writes ``forging_fe.xdmf``,
+``forging_coupled.xdmf``, the figures ``forging_meshes.png`` (fig. 4: the
+deformed meshes side by side at equal stroke, the meshfree particles as
+points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
+(fig. 6: the coupled run at several strokes), ``forging_force.png`` (punch
+force against stroke) and ``forging.json`` (the summary).
+
+Run ``python examples/forging.py`` (``--n 80`` for the 80 x 60 mesh,
+``--quick`` for a 40 x 30 run to 0.1 in).
+"""
+import argparse
+import json
+import time
+from pathlib import Path
+
+import meshio
+import numpy as np
+import skfem
+
+from skfem_meshfree import MeshfreeBasis
+from skfem_meshfree.explicit import (
+    InvertedElementError,
+    J2Plasticity,
+    Model,
+    RigidCircle,
+)
+
+W, H, R = 2.0, 1.5, 0.5
+SY = 6000.0
+K = SY / np.sqrt(3)  # shear yield stress
+MAT = dict(E=6.825e7, nu=0.3, yield_stress=SY)
+RHO = 1e-2
+FRICTION = 0.2
+RAMP = 0.05  # in of stroke over which the punch reaches its speed
+
+
+def punch_motion(speed):
+    """Velocity of the punch (a smooth ramp over the first RAMP in, then
+    ``speed``) and the time at which it has moved by a stroke."""
+    T = 2 * RAMP / speed  # ramp time: the mean speed of the ramp is speed / 2
+
+    def velocity(t):
+        s = min(t / T, 1.0)
+        return np.array([0.0, -speed * (0.5 * (1 - np.cos(np.pi * s)) if s < 1 else 1.0)])
+
+    def time_at(stroke):
+        if stroke <= RAMP:  # inside the ramp: invert the cosine ramp numerically
+            ts = np.linspace(0, T, 2001)
+            x = speed * (ts / 2 - T / (2 * np.pi) * np.sin(np.pi * ts / T))
+            return float(np.interp(stroke, x, ts))
+        return T + (stroke - RAMP) / speed
+    return velocity, time_at
+
+
+def build(n=40, coupled=True):
+    """Mesh, bases and the model with its boundary conditions and contact."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, W, n + 1), np.linspace(0, H, 3 * n // 4 + 1))
+    e = skfem.ElementVector(skfem.ElementQuad1())
+    if coupled:
+        m = m.with_subdomains({"mf": lambda x: x[0] < 1.0, "fe": lambda x: x[0] >= 1.0})
+        bases = [skfem.Basis(m, e, elements="fe", intorder=3),
+                 MeshfreeBasis(m, e, elements="mf", order=1, support=2.0)]
+    else:
+        bases = [skfem.Basis(m, e, intorder=3)]
+    model = Model(bases, material=J2Plasticity(**MAT), density=RHO)
+    nd = bases[0].nodal_dofs
+    model.fix(nd[0, np.isclose(m.p[0], 0.0)], displacement=0.0)
+    model.fix(nd[1, np.isclose(m.p[1], 0.0)], displacement=0.0)
+    top = np.nonzero(np.isclose(m.p[1], H) & (m.p[0] <= 1.5 + 1e-9))[0]
+    return m, bases, model, top
+
+
+def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, frames=33):
+    """One forging run; returns a dict of what it measured (and the Result)."""
+    m, bases, model, top = build(n, coupled)
+    velocity, time_at = punch_motion(speed)
+    punch = RigidCircle([0.0, H + R], R, velocity=velocity)
+    ct = model.add_contact(punch, top, friction=FRICTION, name="punch")
+    name = "coupled" if coupled else "fe"
+    tag = ("" if n == 40 else f"_{n}") + ("" if speed == 40.0 else f"_v{speed:g}")
+    xdmf = Path(out) / f"forging_{name}{tag}.xdmf"
+    t_end = time_at(stroke)
+    dt0 = 0.9 * model.stable_time_step()
+    t0 = time.perf_counter()
+    failure = None
+    try:
+        r = model.run(t_end, output=str(xdmf), output_every=max(1, int(t_end / dt0 / frames)),
+                      progress=progress, record_every=20)
+    except InvertedElementError as err:
+        r = err.result
+        failure = {"time s": float(err.time), "stroke in": float(H + R - punch.position()[1]),
+                   "zone": int(err.zone), "element": int(err.cell),
+                   "x": [float(v) for v in err.x], "message": str(err)}
+    wall = time.perf_counter() - t0
+    s = H + R - r.tool_position["punch"][:, 1]  # stroke
+    force = 2 * np.abs(r.contact_force["punch"][:, 1])  # full width, lbf per inch depth
+    after = s > RAMP
+    ke_ie = (r.energy["kinetic"][after] / np.maximum(r.energy["internal"][after], 1e-300))
+    return {
+        "model": name, "mesh": f"{n} x {3 * n // 4}", "speed in/s": speed,
+        "reached stroke in": float(s[-1]), "failure": failure,
+        "steps": int(r.steps), "wall s": wall, "steps per s": r.steps / wall,
+        "contact share of step time": ct.seconds / wall,
+        "max energy balance error": float(r.energy["balance"][5:].max()),
+        "max KE/IE after the ramp": float(ke_ie.max()) if after.any() else None,
+        "max penetration / h": float(r.contact_penetration["punch"]),
+        "max effective plastic strain": float(max(p.max() for p in r.plastic_strain)),
+        "stable dt first, last (s)": [float(r.stable_dt[0][2]), float(r.stable_dt[-1][2])],
+        "xdmf": str(xdmf),
+    }, (s, force, r, m, bases, model, punch)
+
+
+def contact_table(run_data, every=0.05):
+    """Force, contact half-width and mean pressure / k at every ``every`` in,
+    from the XDMF frames (nodes of the top face inside the punch)."""
+    s_all, force, r, m, bases, model, punch = run_data
+    rows = []
+    with meshio.xdmf.TimeSeriesReader(run_data_path(run_data)) as rd:
+        rd.read_points_cells()
+        frames = [rd.read_data(k) for k in range(rd.num_steps)]
+    top = np.nonzero(np.isclose(m.p[1], H))[0]
+    for t, pd, _ in frames:
+        stroke = float(np.interp(t, r.time, s_all))
+        x = m.p[:, top].T + pd["displacement"][top, :2]
+        centre = np.array([0.0, H + R - stroke])
+        inside = np.linalg.norm(x - centre, axis=1) < R * (1 + 1e-3)
+        width = float(x[inside, 0].max()) if inside.any() else 0.0
+        F = float(np.interp(t, r.time, force))
+        rows.append({"stroke in": stroke, "force lbf/in": F, "contact half-width in": width,
+                     "mean pressure / k": F / (2 * width) / K if width > 0 else None})
+    # one row per `every` in of stroke
+    picked, nxt = [], every
+    for row in rows:
+        if row["stroke in"] >= nxt - 1e-9:
+            picked.append(row)
+            nxt += every
+    return picked
+
+
+def run_data_path(run_data):
+    return run_data[2].output
+
+
+def figures(fe, co, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+
+    def frame_at(run_data, stroke):
+        s_all, _, r, m, *_ = run_data
+        with meshio.xdmf.TimeSeriesReader(r.output) as rd:
+            rd.read_points_cells()
+            data = [rd.read_data(k) for k in range(rd.num_steps)]
+        strokes = [np.interp(t, r.time, s_all) for t, _, _ in data]
+        k = int(np.argmin(np.abs(np.array(strokes) - stroke)))
+        t, pd, cd = data[k]
+        return strokes[k], pd["displacement"][:, :2], cd["plastic_strain"][0]
+
+    def draw(ax, run_data, stroke, colour=None, title=""):
+        m, bases = run_data[3], run_data[4]
+        st, u, ep = frame_at(run_data, stroke)
+        x = m.p + u.T
+        polys = x[:, m.t].transpose(2, 1, 0)
+        pc = PolyCollection(polys, facecolors="none" if colour is None else None,
+                            edgecolors="k", linewidths=0.2, array=colour and ep,
+                            cmap="viridis")
+        if colour:
+            pc.set_clim(0, max(1e-9, ep.max()))
+        ax.add_collection(pc)
+        for b in bases:
+            if hasattr(b, "particles"):
+                ax.plot(x[0, b.particles], x[1, b.particles], ".", ms=1.2, color="C3")
+        c = plt.Circle((0.0, H + R - st), R, fill=False, color="C0", lw=1)
+        ax.add_patch(c)
+        ax.set_xlim(0, W + 0.2)
+        ax.set_ylim(0, H + 0.4)
+        ax.set_aspect("equal")
+        ax.set_title(f"{title} stroke {st:.2f} in", fontsize=8)
+        return pc
+
+    s_fe = fe[0]["reached stroke in"]
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
+    draw(axs[0], fe[1], s_fe, title="FE only,")
+    draw(axs[1], co[1], s_fe, title="coupled,")
+    fig.tight_layout()
+    fig.savefig(Path(out) / "forging_meshes.png", dpi=150)
+    plt.close(fig)
+
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
+    pc = draw(axs[0], fe[1], s_fe, colour=True, title="FE only, eff. plastic strain,")
+    fig.colorbar(pc, ax=axs[0], shrink=0.7)
+    pc = draw(axs[1], co[1], co[0]["reached stroke in"], colour=True,
+              title="coupled, eff. plastic strain,")
+    fig.colorbar(pc, ax=axs[1], shrink=0.7)
+    fig.tight_layout()
+    fig.savefig(Path(out) / "forging_plastic_strain.png", dpi=150)
+    plt.close(fig)
+
+    fig, axs = plt.subplots(1, 4, figsize=(12, 3))
+    for ax, st in zip(axs, np.linspace(0.2, co[0]["reached stroke in"], 4)):
+        draw(ax, co[1], st, title="coupled,")
+    fig.tight_layout()
+    fig.savefig(Path(out) / "forging_progress.png", dpi=150)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for run_data, label in ((fe[1], "FE only"), (co[1], "coupled")):
+        ax.plot(run_data[0], run_data[1], label=label)
+    ax.set_xlabel("stroke (in)")
+    ax.set_ylabel("punch force (lbf per in depth, full width)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(Path(out) / "forging_force.png", dpi=150)
+    plt.close(fig)
+
+
+def compare(a, b, s_min, s_max):
+    """Largest relative difference of two force-stroke curves on [s_min, s_max]."""
+    s = np.linspace(s_min, s_max, 50)
+    fa = np.interp(s, a[0], a[1])
+    fb = np.interp(s, b[0], b[1])
+    return float(np.abs(fa - fb).max() / np.abs(fb).max())
+
+
+def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True):
+    out = Path(out)
+    fe = run(n, False, stroke, speeds[0], out, progress)
+    co = run(n, True, stroke, speeds[0], out, progress)
+    summary = {"assumptions": __doc__.split("\n\n")[1], "fe": fe[0], "coupled": co[0]}
+    s_fail = fe[0]["reached stroke in"]
+    if s_fail > 0.1 + 0.02:
+        summary["max force difference fe / coupled, 0.1 in to FE's last stroke"] = compare(
+            fe[1], co[1], 0.1, s_fail - 0.01)
+    # time to FE-only's last stroke, same mesh
+    t_fe = fe[0]["wall s"]
+    summary["coupled wall / fe wall to the fe stroke"] = (
+        co[0]["wall s"] * min(1.0, s_fail / co[0]["reached stroke in"])) / t_fe
+    summary["coupled contact table"] = contact_table(co[1])
+    for sp in speeds[1:]:
+        other = run(n, True, stroke, sp, out, progress)
+        summary[f"max force difference, speed {sp} vs {speeds[0]} in/s"] = compare(
+            other[1], co[1], 0.1, min(other[0]["reached stroke in"],
+                                      co[0]["reached stroke in"]) - 0.01)
+    if plot:
+        figures(fe, co, out)
+    for k, v in summary.items():
+        if k not in ("assumptions", "coupled contact table"):
+            print(k, ":", v)
+    (out / f"forging{'' if n == 40 else f'_{n}'}.json").write_text(json.dumps(summary, indent=1))
+    return summary, fe, co
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=40, help="elements along x (40 or 80)")
+    ap.add_argument("--quick", action="store_true", help="40 x 30 to 0.1 in")
+    ap.add_argument("--speeds", type=float, nargs="+", default=[40.0])
+    ap.add_argument("--out", default=".")
+    args = ap.parse_args()
+    if args.quick:
+        main(40, 0.1, tuple(args.speeds), args.out)
+    else:
+        main(args.n, 0.8, tuple(args.speeds), args.out)
