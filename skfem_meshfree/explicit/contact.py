@@ -248,6 +248,7 @@ class Contact:
     def add_force(self, model, t, dt, f):
         """Contact forces at time t into f (nnodes, dim); updates the friction
         state (called once per step)."""
+        t0 = _time.perf_counter()
         self.tool.advance(t)
         X = model.mesh.p[:, self.nodes].T
         x = X + model.d[self.nodes]
