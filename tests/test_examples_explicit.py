@@ -1,5 +1,6 @@
 """The explicit-dynamics examples run and give what they claim (quick sizes)."""
 import meshio
+import numpy as np
 
 from .helpers import load_example
 
@@ -43,3 +44,24 @@ def test_readme_explicit_example_runs(tmp_path, monkeypatch):
     assert r.energy["balance"][10:].max() < 5e-3
     assert max(p.max() for p in r.plastic_strain) > 0.1
     assert (tmp_path / "impact.xdmf").exists()
+
+
+def test_forging_quick(tmp_path):
+    """examples/forging.py --quick: 40 x 30 to 0.1 in, FE-only and coupled:
+    quasi-static (KE/IE < 1% after the ramp), energy balanced (< 2%),
+    penetration < 1% h, the two punch forces close, figures and JSON written."""
+    summary, fe, co = load_example("forging").main(40, 0.1, out=tmp_path, progress=False)
+    for run in (summary["fe"], summary["coupled"]):
+        assert run["failure"] is None and abs(run["reached stroke in"] - 0.1) < 1e-6
+        assert run["max energy balance error"] < 0.02
+        assert run["max penetration / h"] < 0.01
+        assert run["max KE/IE after the ramp"] < 0.01
+        assert run["max effective plastic strain"] > 0.05
+    s_fe, f_fe = fe[1][0], fe[1][1]
+    s_co, f_co = co[1][0], co[1][1]
+    assert abs(f_co[-1] / np.interp(s_co[-1], s_fe, f_fe) - 1) < 0.05
+    rows = summary["coupled contact table"]
+    assert len(rows) >= 1 and 1.0 < rows[-1]["mean pressure / k"] < 6.0
+    for name in ("forging_meshes.png", "forging_plastic_strain.png", "forging_progress.png",
+                 "forging_force.png", "forging.json", "forging_coupled.xdmf"):
+        assert (tmp_path / name).exists()

@@ -1,0 +1,193 @@
+"""Taylor bar impact in 3D: a copper bar on a rigid wall, meshfree at the impact end.
+
+Copper bar L0 = 32.4 mm, R0 = 3.2 mm, v0 = 227 m/s onto a rigid frictionless
+wall at z = 0; rho = 8930 kg/m^3, E = 117 GPa, nu = 0.35, J2 with
+sigma_y = 400 MPa and linear hardening H = 100 MPa; 80 us (METHOD.md).  Units:
+mm, s, N, MPa (rho in t/mm^3).  Quarter model on hexahedra (a box mapped to
+the quarter cylinder), symmetry planes x = 0 and y = 0.  Models: ``fe``
+(Q1, 2 x 2 x 2 Gauss, F-bar), ``coupled`` (meshfree, n = 1, c = 2, LBI,
+``boundary="fe"``, over the impact third of the bar, FE beyond) and ``mf``
+(pure meshfree).  The wall is node-to-plane penalty contact on the impact
+end's boundary nodes; its work is booked in the energy balance (the wall
+removes kinetic energy from the nodes it stops).
+
+Prints, per model and refinement: final length, impact-face radius (outer
+rim of the face) and the radius in contact with the wall, the largest
+effective plastic strain, the energy balance with and without the wall's work,
+the stable-step range, time per point per step and wall time; writes
+``taylor_bar.json``, ``taylor_bar.png`` (length and face radius against time;
+the final shape on the symmetry plane y = 0 coloured by effective plastic
+strain) and an XDMF series per run.
+
+Run ``python examples/taylor_bar.py`` (``--levels 1 2 3``, ``--models fe
+coupled mf``; ``--quick``: the coarse level, 20 us).
+"""
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import skfem
+
+from skfem_meshfree import MeshfreeBasis
+from skfem_meshfree.explicit import J2Plasticity, Model, RigidPlane
+
+L0, R0, V0 = 32.4, 3.2, 227e3  # mm, mm, mm/s
+MAT = dict(E=117e3, nu=0.35, yield_stress=400.0, hardening=100.0)
+RHO = 8.93e-9
+LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, along the bar)
+
+
+def quarter_bar(nr, nz):
+    """Hexahedral quarter cylinder: the unit square mapped to the quarter disc
+    (x = u sqrt(1 - v^2/2), y = v sqrt(1 - u^2/2)), extruded along z."""
+    m = skfem.MeshHex.init_tensor(np.linspace(0, 1, nr + 1), np.linspace(0, 1, nr + 1),
+                                  np.linspace(0, L0, nz + 1))
+    u, v, z = m.p
+    x = R0 * u * np.sqrt(1 - v ** 2 / 2)
+    y = R0 * v * np.sqrt(1 - u ** 2 / 2)
+    return skfem.MeshHex(np.array([x, y, z]), m.t)
+
+
+def build(level, model):
+    nr, nz = LEVELS[level]
+    m = quarter_bar(nr, nz)
+    e = skfem.ElementVector(skfem.ElementHex1())
+    if model == "fe":
+        bases = [skfem.Basis(m, e, intorder=3)]
+    elif model == "mf":
+        bases = [MeshfreeBasis(m, e, order=1, support=2.0)]
+    else:
+        m = m.with_subdomains({"mf": lambda x: x[2] < L0 / 3, "fe": lambda x: x[2] >= L0 / 3})
+        bases = [skfem.Basis(m, e, elements="fe", intorder=3),
+                 MeshfreeBasis(m, e, elements="mf", order=1, support=2.0)]
+    md = Model(bases, material=J2Plasticity(**MAT), density=RHO)
+    nd = bases[0].nodal_dofs
+    md.fix(nd[0, np.isclose(m.p[0], 0.0)], displacement=0.0)
+    md.fix(nd[1, np.isclose(m.p[1], 0.0)], displacement=0.0)
+    v = np.zeros(md.N)
+    v[nd[2]] = -V0
+    md.set_initial_velocity(v)
+    # the wall: the boundary nodes of the impact end (the face and the side
+    # nodes near it, which may roll onto the wall)
+    bnd = m.boundary_nodes()
+    wall_nodes = bnd[m.p[2, bnd] < 0.25 * L0]
+    md.add_contact(RigidPlane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), wall_nodes, name="wall")
+    return m, bases, md
+
+
+def run(level, model, t_end=80e-6, out=".", progress=True):
+    m, bases, md = build(level, model)
+    nd = bases[0].nodal_dofs
+    face = np.nonzero(np.isclose(m.p[2], 0.0))[0]
+    end = np.nonzero(np.isclose(m.p[2], L0))[0]
+    rim = face[np.argmax(np.hypot(m.p[0, face], m.p[1, face]))]
+    rec = {"end": nd[2, end], "face_x": nd[0, face], "face_y": nd[1, face],
+           "face_z": nd[2, face]}
+    t0 = time.perf_counter()
+    r = md.run(t_end, record=rec, record_every=10, progress=progress,
+               output=str(Path(out) / f"taylor_{model}_{level}.xdmf"))
+    wall = time.perf_counter() - t0
+    length = L0 + r.displacement["end"].mean(axis=1)
+    fx = m.p[0, face] + r.displacement["face_x"]
+    fy = m.p[1, face] + r.displacement["face_y"]
+    fz = r.displacement["face_z"]
+    radius = np.hypot(fx, fy)
+    face_radius = radius.max(axis=1)
+    touching = fz[-1] <= 1e-3 * (L0 / LEVELS[level][1])  # within the penetration band
+    contact_radius = float(radius[-1][touching].max()) if touching.any() else 0.0
+    E = r.energy
+    e0 = E["kinetic"][0]
+    # the balance without the wall's work: what the wall removed shows as error
+    no_wall = np.abs(E["kinetic"] + E["internal"] - E["external"] - e0) / e0
+    npts = sum(t.npoints for t in md.tables)
+    return {
+        "model": model, "level": level, "mesh (radius x length)": list(LEVELS[level]),
+        "elements": int(m.nelements), "points": int(npts),
+        "final length mm": float(length[-1]), "face radius mm": float(face_radius[-1]),
+        "radius in contact mm": contact_radius,
+        "rim node lift-off mm": float(fz[-1][np.argmax(radius[-1])]),
+        "max effective plastic strain": float(max(p.max() for p in r.plastic_strain)),
+        "energy balance (wall work booked)": float(E["balance"][1:].max()),
+        "energy balance without the wall's work": float(no_wall.max()),
+        "wall work / initial kinetic energy": float(-E["contact"][-1] / e0),
+        "stable dt min, max (us)": [float(min(s[2] for s in r.stable_dt) * 1e6),
+                                    float(max(s[2] for s in r.stable_dt) * 1e6)],
+        "dt used min (us)": float(r.dt.min() * 1e6),
+        "stable dt estimates": len(r.stable_dt),
+        "steps": int(r.steps), "wall s": wall,
+        "us per point per step": wall / r.steps / npts * 1e6,
+    }, (r.time, length, face_radius, m, md)
+
+
+def figure(runs, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+    fig, axs = plt.subplots(1, 3, figsize=(13, 4))
+    for (s, (t, length, radius, m, md)) in runs:
+        lab = f"{s['model']} L{s['level']}"
+        axs[0].plot(t * 1e6, length, label=lab)
+        axs[1].plot(t * 1e6, radius, label=lab)
+    axs[0].axhspan(21.4, 21.6, color="0.85")
+    axs[1].axhspan(7.0, 7.4, color="0.85")
+    axs[0].set(xlabel="t (us)", ylabel="length (mm)")
+    axs[1].set(xlabel="t (us)", ylabel="impact-face radius (mm)")
+    axs[0].legend(fontsize=7)
+    # the final shape of the last run on the plane y = 0, by plastic strain
+    s, (t, length, radius, m, md) = runs[-1]
+    x = m.p + md.nodal(md.d).T
+    on = np.isclose(m.p[1], 0.0)
+    cells = np.nonzero(on[m.t].sum(axis=0) == 4)[0]
+    vol = np.zeros(m.nelements)
+    ep = np.zeros(m.nelements)
+    for tb, h in zip(md.tables, md.hist):
+        vol += np.bincount(tb.cell, weights=tb.dx, minlength=m.nelements)
+        ep += np.bincount(tb.cell, weights=tb.dx * h[:, 6], minlength=m.nelements)
+    ep = ep / np.where(vol > 0, vol, 1)
+    polys = []
+    for c in cells:
+        nodes = m.t[:, c][on[m.t[:, c]]]
+        pts = x[[0, 2]][:, nodes].T
+        ctr = pts.mean(axis=0)
+        ang = np.arctan2(pts[:, 1] - ctr[1], pts[:, 0] - ctr[0])
+        polys.append(pts[np.argsort(ang)])
+    pc = PolyCollection(polys, array=ep[cells], cmap="viridis", edgecolors="k",
+                        linewidths=0.2)
+    axs[2].add_collection(pc)
+    axs[2].set(xlim=(0, 9), ylim=(0, L0), aspect="equal", xlabel="x (mm)", ylabel="z (mm)",
+               title=f"{s['model']} L{s['level']}: eff. plastic strain")
+    fig.colorbar(pc, ax=axs[2])
+    fig.tight_layout()
+    fig.savefig(Path(out) / "taylor_bar.png", dpi=130)
+    plt.close(fig)
+
+
+def main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), t_end=80e-6, out=".",
+         plot=True, progress=True):
+    runs = []
+    for level in levels:
+        for model in models:
+            s, data = run(level, model, t_end, out, progress)
+            print(json.dumps(s))
+            runs.append((s, data))
+    if plot:
+        figure(runs, out)
+    summary = [s for s, _ in runs]
+    (Path(out) / "taylor_bar.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--levels", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--models", nargs="+", default=["fe", "coupled", "mf"])
+    ap.add_argument("--quick", action="store_true", help="level 1, 20 us")
+    ap.add_argument("--out", default=".")
+    args = ap.parse_args()
+    if args.quick:
+        main((1,), tuple(args.models), 20e-6, args.out)
+    else:
+        main(tuple(args.levels), tuple(args.models), 80e-6, args.out)
