@@ -82,7 +82,6 @@ def run(level, model, t_end=80e-6, out=".", progress=True):
     nd = bases[0].nodal_dofs
     face = np.nonzero(np.isclose(m.p[2], 0.0))[0]
     end = np.nonzero(np.isclose(m.p[2], L0))[0]
-    rim = face[np.argmax(np.hypot(m.p[0, face], m.p[1, face]))]
     rec = {"end": nd[2, end], "face_x": nd[0, face], "face_y": nd[1, face],
            "face_z": nd[2, face]}
     t0 = time.perf_counter()
@@ -110,7 +109,8 @@ def run(level, model, t_end=80e-6, out=".", progress=True):
         "rim node lift-off mm": float(fz[-1][np.argmax(radius[-1])]),
         "max effective plastic strain": float(max(p.max() for p in r.plastic_strain)),
         "energy balance (wall work booked)": float(E["balance"][1:].max()),
-        "energy balance without the wall's work": float(no_wall.max()),
+        "energy balance without the wall's work (end, max)": [float(no_wall[-1]),
+                                                              float(no_wall.max())],
         "wall work / initial kinetic energy": float(-E["contact"][-1] / e0),
         "stable dt min, max (us)": [float(min(s[2] for s in r.stable_dt) * 1e6),
                                     float(max(s[2] for s in r.stable_dt) * 1e6)],

@@ -750,7 +750,9 @@ class Model:
                 if nstep % reestimate_every == 0 or (
                         nstep % 10 == 0 and self._edge_strain(d_est) > reestimate_strain):
                     d_est = self.d.copy()
-                    dt_crit = self.stable_time_step()
+                    # warm re-estimates: a short Krylov space; theta + rho stays an
+                    # upper bound of lambda_max, the step at most 0.5% smaller
+                    dt_crit = self.stable_time_step(maxiter=15, tol=1e-2)
                     stable.append((self.t, nstep, dt_crit))
                     if auto:
                         step = safety * dt_crit
