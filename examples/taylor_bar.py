@@ -127,7 +127,7 @@ def figure(runs, out):
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
     fig, axs = plt.subplots(1, 3, figsize=(13, 4))
-    for (s, (t, length, radius, m, md)) in runs:
+    for (s, (t, length, radius, _m, _md)) in runs:
         lab = f"{s['model']} L{s['level']}"
         axs[0].plot(t * 1e6, length, label=lab)
         axs[1].plot(t * 1e6, radius, label=lab)
