@@ -201,7 +201,7 @@ def figures(fe, co, out):
         ax.set_title(f"{title} stroke {st:.2f} in", fontsize=8)
         return pc
 
-    s_fe = fe[0]["reached stroke in"]
+    s_fe = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
     fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
     draw(axs[0], fe[1], s_fe, title="FE only,")
     draw(axs[1], co[1], s_fe, title="coupled,")
@@ -245,19 +245,23 @@ def compare(a, b, s_min, s_max):
     return float(np.abs(fa - fb).max() / np.abs(fb).max())
 
 
-def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True):
+def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
+         fe_stroke=None):
+    """FE-only (driven to ``fe_stroke``, default ``stroke``: where FE survives
+    the full stroke it is driven on until it fails) and coupled runs."""
     out = Path(out)
-    fe = run(n, False, stroke, speeds[0], out, progress)
+    fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress)
     co = run(n, True, stroke, speeds[0], out, progress)
     summary = {"assumptions": __doc__.split("\n\n")[1], "fe": fe[0], "coupled": co[0]}
-    s_fail = fe[0]["reached stroke in"]
+    s_fail = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
     if s_fail > 0.1 + 0.02:
         summary["max force difference fe / coupled, 0.1 in to FE's last stroke"] = compare(
             fe[1], co[1], 0.1, s_fail - 0.01)
-    # time to FE-only's last stroke, same mesh
-    t_fe = fe[0]["wall s"]
-    summary["coupled wall / fe wall to the fe stroke"] = (
-        co[0]["wall s"] * min(1.0, s_fail / co[0]["reached stroke in"])) / t_fe
+    # wall time to the common stroke, same mesh (scaled by stroke: the punch
+    # moves at constant speed after the ramp)
+    t_fe = fe[0]["wall s"] * min(1.0, s_fail / fe[0]["reached stroke in"])
+    t_co = co[0]["wall s"] * min(1.0, s_fail / co[0]["reached stroke in"])
+    summary["coupled wall / fe wall at equal stroke"] = t_co / t_fe
     summary["coupled contact table"] = contact_table(co[1])
     for sp in speeds[1:]:
         other = run(n, True, stroke, sp, out, progress)
@@ -278,9 +282,11 @@ if __name__ == "__main__":
     ap.add_argument("--n", type=int, default=40, help="elements along x (40 or 80)")
     ap.add_argument("--quick", action="store_true", help="40 x 30 to 0.1 in")
     ap.add_argument("--speeds", type=float, nargs="+", default=[40.0])
+    ap.add_argument("--fe-stroke", type=float, default=1.2,
+                    help="drive FE-only this far (it stops where its mesh tangles)")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     if args.quick:
         main(40, 0.1, tuple(args.speeds), args.out)
     else:
-        main(args.n, 0.8, tuple(args.speeds), args.out)
+        main(args.n, 0.8, tuple(args.speeds), args.out, fe_stroke=args.fe_stroke)

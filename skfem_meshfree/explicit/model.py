@@ -723,7 +723,7 @@ class Model:
 
             def next_step(t):  # the last step is shortened to end at t_end
                 rem = t_end - t
-                return rem if 1e-9 * step < rem < 1.5 * step else step
+                return rem if 0.0 < rem < 1.5 * step else step
             step_now = next_step(self.t)
             # prescribed DOFs start at their prescribed velocity (no impulse)
             self._prescribe_half(self.vel, self.t, step_now)
