@@ -610,3 +610,40 @@ def test_stable_step_1d_supports(integration):
         out.append(true / (1 / 40))
     print(integration, "dt_crit c / h:", np.round(out, 3))
     assert np.all(np.diff(out) > 0)  # larger supports, larger stable steps
+
+
+def test_mass_scaling_reported():
+    """mass_scale multiplies the density: the stable step grows by its square
+    root and the added mass is reported."""
+    m = make_mesh("quad", 4)
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    m1 = Model([b], material=LinearElastic(1.0, 0.3), density=2.0)
+    m4 = Model([b], material=LinearElastic(1.0, 0.3), density=2.0, mass_scale=4.0)
+    assert m4.stable_time_step() == pytest.approx(2 * m1.stable_time_step(), rel=1e-3)
+    assert m4.added_mass == pytest.approx(3 * 2.0 * 1.0, rel=1e-12)  # area 1, density 2
+    r = m4.run(5 * m4.stable_time_step(), progress=False)
+    assert r.added_mass == m4.added_mass
+
+
+@pytest.mark.parametrize("model", ["fe", "mf"])
+def test_tetrahedra_stable_step_and_energy(model):
+    """Tetrahedral FE (P1) and meshfree (LBI) zones in the time loop: the
+    stable step against eigsh, and a free vibration without energy drift."""
+    m = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 4)] * 3)
+    e = skfem.ElementVector(skfem.ElementTetP1())
+    b = skfem.Basis(m, e) if model == "fe" else MeshfreeBasis(m, e, support=2.0)
+    mat = LinearElastic(E=1.0, nu=0.3)
+    md = Model([b], material=mat, density=1.0)
+    dt = md.stable_time_step()
+    K = skfem.asm(linear_elasticity(mat.lam, mat.mu), b)
+    lam = eigsh(K, 1, M=diags(lumped_mass(b)), which="LA")[0][0]
+    assert 0.97 < dt / (2 / np.sqrt(lam)) <= 1.0
+    v = np.zeros(md.N)
+    v[b.nodal_dofs[0]] = 1e-3 * np.sin(np.pi * m.p[1])
+    md.set_initial_velocity(v)
+    r = md.run(30.0, progress=False)
+    total = r.energy["kinetic"] + r.energy["internal"]
+    third = len(total) // 3
+    assert abs(total[-third:].mean() / total[:third].mean() - 1) < 5e-3  # no drift
+    # the sampled total oscillates by O((omega dt)^2) on this coarse mesh: 2.1% measured
+    assert r.energy["balance"][5:].max() < 0.03
