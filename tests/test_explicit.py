@@ -647,3 +647,26 @@ def test_tetrahedra_stable_step_and_energy(model):
     assert abs(total[-third:].mean() / total[:third].mean() - 1) < 5e-3  # no drift
     # the sampled total oscillates by O((omega dt)^2) on this coarse mesh: 2.1% measured
     assert r.energy["balance"][5:].max() < 0.03
+
+
+def test_user_error_keeps_output(tmp_path):
+    """An error in a user's amplitude function stops the run, and the frames
+    written until then stay readable."""
+    m = make_mesh("quad", 4)
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    md = Model([b], material=LinearElastic(1.0, 0.3), density=1.0)
+    md.fix(b.get_dofs(lambda x: x[0] == 0.0).all(), displacement=0.0)
+    f = np.zeros(md.N)
+    f[b.get_dofs(lambda x: x[0] == 1.0).nodal["u^1"]] = 1e-3
+
+    def amp(t):
+        if t > 2.0:
+            raise RuntimeError("load table ended")
+        return 1.0
+    md.add_force(f, amplitude=amp)
+    out = tmp_path / "run.xdmf"
+    with pytest.raises(RuntimeError, match="load table ended"):
+        md.run(10.0, output=str(out), output_every=1, progress=False)
+    with meshio.xdmf.TimeSeriesReader(str(out)) as rd:
+        rd.read_points_cells()
+        assert rd.num_steps > 3

@@ -816,8 +816,12 @@ class Model:
             if writer is not None:
                 writer.close()
             err.result = result()
-            if bar is not None:
-                bar.close()
+            raise
+        except BaseException:
+            # anything else (an error in a user's load function, Ctrl-C): keep
+            # what was written, then let it through
+            if writer is not None:
+                writer.close()
             raise
         finally:
             if bar is not None:
