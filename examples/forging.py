@@ -237,11 +237,21 @@ def figures(fe, co, out):
     plt.close(fig)
 
 
-def compare(a, b, s_min, s_max):
-    """Largest relative difference of two force-stroke curves on [s_min, s_max]."""
-    s = np.linspace(s_min, s_max, 50)
-    fa = np.interp(s, a[0], a[1])
-    fb = np.interp(s, b[0], b[1])
+def compare(a, b, s_min, s_max, window=0.0):
+    """Largest relative difference of two force-stroke curves on [s_min, s_max];
+    with ``window`` > 0, of their running means over that much stroke (the
+    curves step each time a node comes into contact)."""
+    s = np.linspace(s_min, s_max, 400)
+
+    def curve(c):
+        if window <= 0:
+            return np.interp(s, c[0], c[1])
+        fine = np.linspace(s_min - window, s_max + window, 4000)
+        f = np.interp(fine, c[0], c[1])
+        k = max(1, int(round(window / (fine[1] - fine[0]))))
+        mean = np.convolve(f, np.ones(k) / k, mode="same")
+        return np.interp(s, fine, mean)
+    fa, fb = curve(a), curve(b)
     return float(np.abs(fa - fb).max() / np.abs(fb).max())
 
 
@@ -253,10 +263,16 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress)
     co = run(n, True, stroke, speeds[0], out, progress)
     summary = {"assumptions": __doc__.split("\n\n")[1], "fe": fe[0], "coupled": co[0]}
+    for key, data in (("fe", fe[1]), ("coupled", co[1])):  # force-stroke, every 0.01 in
+        grid = np.arange(0.0, data[0][-1], 0.01)
+        summary[f"{key} force-stroke"] = [[float(g), float(np.interp(g, data[0], data[1]))]
+                                          for g in grid]
     s_fail = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
     if s_fail > 0.1 + 0.02:
         summary["max force difference fe / coupled, 0.1 in to FE's last stroke"] = compare(
             fe[1], co[1], 0.1, s_fail - 0.01)
+        summary["same, running means over 0.02 in"] = compare(
+            fe[1], co[1], 0.1, s_fail - 0.03, window=0.02)
     # wall time to the common stroke, same mesh (scaled by stroke: the punch
     # moves at constant speed after the ramp)
     t_fe = fe[0]["wall s"] * min(1.0, s_fail / fe[0]["reached stroke in"])
@@ -265,9 +281,11 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     summary["coupled contact table"] = contact_table(co[1])
     for sp in speeds[1:]:
         other = run(n, True, stroke, sp, out, progress)
+        top = min(other[0]["reached stroke in"], co[0]["reached stroke in"])
         summary[f"max force difference, speed {sp} vs {speeds[0]} in/s"] = compare(
-            other[1], co[1], 0.1, min(other[0]["reached stroke in"],
-                                      co[0]["reached stroke in"]) - 0.01)
+            other[1], co[1], 0.1, top - 0.01)
+        summary[f"same, running means over 0.02 in, speed {sp}"] = compare(
+            other[1], co[1], 0.1, top - 0.03, window=0.02)
     if plot:
         figures(fe, co, out)
     for k, v in summary.items():
