@@ -15,11 +15,15 @@ integration point, a bilinear function of the *jets* of ``u`` and ``v``
 so this module calls the user's form only on the unit jets :math:`e_\alpha`
 (``(ncomp (1 + dim))**2`` calls: 9 for a 2D scalar, 36 for 2D elasticity), and
 contracts :math:`D` with the shape functions in numba, straight into the
-matrix's sparsity pattern (node-pair blocks, computed once per basis).
+matrix's sparsity pattern (node-pair blocks, computed once per basis and kept
+here, in a weak dictionary keyed by the basis' read-only
+:class:`~skfem_meshfree.layout.CellLayout`).
 
 It is installed by wrapping ``BilinearForm._assemble``: a call whose trial
-basis is a :class:`~skfem_meshfree.MeshfreeBasis` (test basis the same or
-omitted, real dtype) goes here; every other call goes to scikit-fem unchanged.
+basis is a :class:`~skfem_meshfree.layout.LayoutBasis` (a
+:class:`~skfem_meshfree.MeshfreeBasis` or
+:class:`~skfem_meshfree.MeshfreeFacetBasis`; test basis the same or omitted,
+real dtype) goes here; every other call goes to scikit-fem unchanged.
 ``set_fast_assembly(False)`` switches it off (the generic path gives the same
 matrix to round-off; a test checks it).  Forms must use ``u``, ``grad(u)``
 (and helpers built on them, ``div``, ``sym_grad``, ...): a form that reads
@@ -54,6 +58,8 @@ from skfem.assembly.form.bilinear_form import BilinearForm
 from skfem.assembly.form.coo_data import COOData
 from skfem.assembly.form.form import FormExtraParams
 from skfem.element import DiscreteField
+
+from .layout import LayoutBasis, node_dofs
 
 logger = logging.getLogger(__name__)
 
@@ -291,12 +297,17 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
                         out[pos, cv, cu] += Lb[k, l, cv, cu]
 
 
+#: layout -> its node-pair pattern, kept while the layout (its basis) lives
+_PATTERNS = weakref.WeakKeyDictionary()
+
+
 def node_pattern(basis):
-    """The node-pair CSR pattern of a basis (cached on it)."""
-    if getattr(basis, "_pattern", None) is None:
-        basis._pattern = _pattern(basis._loc_nodes, basis._counts,
-                                  basis.mesh.nvertices)
-    return basis._pattern
+    """The node-pair CSR pattern of a basis (cached here, per layout)."""
+    lay = basis.layout
+    pat = _PATTERNS.get(lay)
+    if pat is None:
+        pat = _PATTERNS[lay] = _pattern(lay.loc_nodes, lay.counts, basis.mesh.nvertices)
+    return pat
 
 
 def _parameters(form, basis, kwargs):
@@ -311,14 +322,15 @@ def _contract(basis, D):
     """COO triplets of the contraction of ``D`` with the basis' functions."""
     indptr, indices = node_pattern(basis)
     nc = basis.ncomp
+    lay = basis.layout
     out = np.zeros((len(indices), nc, nc))
-    _accumulate(basis._loc_nodes, basis._counts, basis._V, basis._G, D, nc,
-                indptr, indices, out)
+    _accumulate(lay.loc_nodes, lay.counts, lay.V, lay.G, D, nc, indptr, indices, out)
     rnode = np.repeat(np.arange(basis.mesh.nvertices), np.diff(indptr))
     nd = basis.dofs.nodal_dofs
-    rows = np.concatenate([nd[cv][rnode] for cv in range(nc) for cu in range(nc)])
-    cols = np.concatenate([nd[cu][indices] for cv in range(nc) for cu in range(nc)])
-    data = np.concatenate([out[:, cv, cu] for cv in range(nc) for cu in range(nc)])
+    # blocks (cv, cu), cv outer: rows of component cv, columns of component cu
+    rows = np.repeat(node_dofs(nd, rnode).reshape(nc, -1), nc, axis=0).ravel()
+    cols = np.tile(node_dofs(nd, indices), nc)
+    data = np.transpose(out, (1, 2, 0)).ravel()
     return np.array([rows, cols]), data, (basis.N, basis.N), None
 
 
@@ -334,18 +346,6 @@ def assemble_bilinear(form, basis, **kwargs):
 
 
 # -- the dispatch ---------------------------------------------------------------
-
-#: skfem_meshfree.basis.MeshfreeBasis, looked up once on first use (the basis
-#: module may import this one: no import at module level, none per call)
-_MeshfreeBasis = None
-
-
-def _meshfree_basis_type():
-    global _MeshfreeBasis
-    from .basis import MeshfreeBasis
-    _MeshfreeBasis = MeshfreeBasis
-    return MeshfreeBasis
-
 
 #: basis -> {form function -> (bilinear, detail)}, weak on both keys
 _VERDICTS = weakref.WeakKeyDictionary()
@@ -399,7 +399,7 @@ class _MissingUsed(Exception):
 def _probe(basis):
     """Arguments for the form from ``basis``: for a MeshfreeBasis a field of
     ones whose higher derivatives are :class:`_Missing`."""
-    if not isinstance(basis, _MeshfreeBasis or _meshfree_basis_type()):
+    if not isinstance(basis, LayoutBasis):
         return basis.basis[0]
     f = _jet_combination(np.ones((basis.ncomp * (1 + basis.mesh.dim()),) + basis.dx.shape),
                          basis)
@@ -411,9 +411,8 @@ def _raise_if_missing_derivatives(exc, form, ubasis, vbasis, kwargs):
     """After ``form`` raised ``exc`` on ``ubasis``/``vbasis``: if one of them is
     a MeshfreeBasis and the form reads a derivative it lacks, raise
     :class:`MeshfreeDerivativeError` from ``exc``; otherwise return."""
-    mfb = _MeshfreeBasis or _meshfree_basis_type()
     vbasis = ubasis if vbasis is None else vbasis
-    if not (isinstance(ubasis, mfb) or isinstance(vbasis, mfb)):
+    if not (isinstance(ubasis, LayoutBasis) or isinstance(vbasis, LayoutBasis)):
         return
     try:
         form.form(*_probe(ubasis), *_probe(vbasis), _parameters(form, ubasis, dict(kwargs)))
@@ -480,7 +479,7 @@ _generic_elemental = getattr(BilinearForm.elemental, "__wrapped__", BilinearForm
 
 
 def _assemble(self, ubasis, vbasis=None, **kwargs):
-    if isinstance(ubasis, _MeshfreeBasis or _meshfree_basis_type()):
+    if isinstance(ubasis, LayoutBasis):
         if (_STATE["enabled"] and (vbasis is None or vbasis is ubasis)
                 and np.dtype(self.dtype) == np.float64):
             out = _fast(self, ubasis, kwargs)
@@ -496,7 +495,7 @@ def _assemble(self, ubasis, vbasis=None, **kwargs):
 
 
 def _elemental(self, *args, **kwargs):
-    if args and isinstance(args[0], _MeshfreeBasis or _meshfree_basis_type()):
+    if args and isinstance(args[0], LayoutBasis):
         ubasis, vbasis = args[0], (args[1] if len(args) > 1 else None)
         return COOData(*_generic(self, ubasis, vbasis, kwargs))
     return _generic_elemental(self, *args, **kwargs)

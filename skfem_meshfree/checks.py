@@ -1,5 +1,6 @@
 """Input checks of a meshfree zone and translation/scale invariant point location.
 
+- :func:`check_mesh_element`: the mesh and element are one of :data:`SUPPORTED`.
 - :func:`zone_elements`: the zone's element indices from what ``CellBasis``
   takes (indices, boolean mask, subdomain name, callable, a list of those),
   refusing what would silently give another zone (a mask cast to integers,
@@ -16,6 +17,28 @@
 import numbers
 
 import numpy as np
+from skfem import (
+    ElementHex1,
+    ElementLineP1,
+    ElementQuad1,
+    ElementTetP1,
+    ElementTriP1,
+    ElementVector,
+    MeshHex1,
+    MeshLine1,
+    MeshQuad1,
+    MeshTet1,
+    MeshTri1,
+)
+
+#: Meshes and the (scalar) element each one takes.
+SUPPORTED = {
+    MeshLine1: ElementLineP1,
+    MeshTri1: ElementTriP1,
+    MeshQuad1: ElementQuad1,
+    MeshTet1: ElementTetP1,
+    MeshHex1: ElementHex1,
+}
 
 
 class InvalidMeshError(ValueError):
@@ -33,6 +56,27 @@ _MEASURE = {1: "length", 2: "area", 3: "volume"}
 
 def _fmt(v):
     return np.array2string(np.asarray(v, dtype=np.float64), precision=6)
+
+
+def check_mesh_element(mesh, elem):
+    """The scalar element of ``elem`` if ``mesh`` and ``elem`` are supported
+    (:data:`SUPPORTED`, or ``ElementVector`` of the element); else a
+    ``ValueError`` listing what is."""
+    scalar = elem.elem if isinstance(elem, ElementVector) else elem
+    for mtype, etype in SUPPORTED.items():
+        if type(mesh) is mtype:
+            if type(scalar) is not etype:
+                raise ValueError(
+                    f"MeshfreeBasis on {type(mesh).__name__} takes "
+                    f"{etype.__name__} or ElementVector({etype.__name__}()), "
+                    f"not {type(elem).__name__}"
+                    + (f"({type(scalar).__name__})" if scalar is not elem else "")
+                    + ".")
+            return scalar
+    names = ", ".join(f"{m.__name__}/{e.__name__}" for m, e in SUPPORTED.items())
+    raise ValueError(f"MeshfreeBasis does not support {type(mesh).__name__}; "
+                     f"supported meshes and elements: {names} (and ElementVector "
+                     "of each).")
 
 
 def zone_elements(mesh, elements):

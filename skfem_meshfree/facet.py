@@ -16,6 +16,13 @@ Its default quadrature on a 2D zone with smoothed integration (``"lbi"``,
 ``segment_points`` Gauss points per half), so boundary integrals see exactly
 the points the smoothed gradients see and the telescoping identity of eq. (15)
 extends to the boundary terms: linear patch tests stay exact with Nitsche.
+
+:class:`MeshfreeFacetBasis` is a sibling of :class:`~skfem_meshfree.MeshfreeBasis`
+(both are :class:`~skfem_meshfree.layout.LayoutBasis`): it holds its parent's
+shape functions (:class:`~skfem_meshfree.shape.CoupledShapeFunctions`) and
+evaluates them at its own points.  Point arrays passed to the shape functions
+are point-major, ``(npts, dim)``; scikit-fem's mapping and normals keep
+``(dim, nfacets, nq)``.
 """
 import logging
 
@@ -23,15 +30,13 @@ import numpy as np
 from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
-from .basis import InconsistentMomentError, MeshfreeBasis
+from .basis import MeshfreeBasis
 from .integration.smoothing import segment_rule
-from .layout import cell_layout
+from .layout import CellLayout, LayoutBasis
+from .rk import monomial_exponents
+from .shape import InconsistentMomentError
 
 logger = logging.getLogger(__name__)
-
-#: attributes of the parent basis that describe its integration points only
-_LAYOUT = ("X", "W", "dx", "nelems", "_xq", "basis", "Nbfun", "_loc_nodes", "_V",
-           "_G", "_counts", "_element_dofs", "_pattern", "_centroid_tree")
 
 
 def side_rule(segment_points=2):
@@ -44,7 +49,7 @@ def side_rule(segment_points=2):
     return X, W
 
 
-class MeshfreeFacetBasis(MeshfreeBasis):
+class MeshfreeFacetBasis(LayoutBasis):
     r"""The shape functions of a :class:`MeshfreeBasis` on facets of its zone.
 
     Assembles like :class:`skfem.FacetBasis` (forms see ``w.n``, the outward
@@ -78,10 +83,9 @@ class MeshfreeFacetBasis(MeshfreeBasis):
     """
 
     def __init__(self, basis, facets=None, intorder=None):
-        if not isinstance(basis, MeshfreeBasis) or isinstance(basis, MeshfreeFacetBasis):
+        if not isinstance(basis, MeshfreeBasis):
             raise TypeError("MeshfreeFacetBasis takes the zone's MeshfreeBasis, got "
                             f"{type(basis).__name__}; for FE zones use skfem.FacetBasis.")
-        self.__dict__.update({k: v for k, v in basis.__dict__.items() if k not in _LAYOUT})
         mesh = basis.mesh
         dim = mesh.dim()
         quadrature = None
@@ -97,29 +101,33 @@ class MeshfreeFacetBasis(MeshfreeBasis):
         find, tind = self._zone_facets(facets)
         self.find, self.facet_elements = find, tind
         nq = self.X.shape[1]
+        shape = basis.shape
         if len(find):
             x = self.mapping.G(self.X, find=find)  # (dim, nf, nq)
-            Y = basis._local_coordinates(x.reshape(dim, -1), np.repeat(tind, nq))
-            Y = Y.reshape(dim, len(find), nq)
+            xp = np.ascontiguousarray(x.reshape(dim, -1).T)  # (npts, dim)
+            cells = np.repeat(tind, nq)
+            local = basis.zone.local_coordinates(xp, cells)
+            Y = local.T.reshape(dim, len(find), nq)
             self.normals = DiscreteField(self.mapping.normals(Y, tind, find, mesh.t2f))
-            ptr, nodes, val, grad = basis._evaluate(
-                np.ascontiguousarray(x.reshape(dim, -1).T), np.repeat(tind, nq),
-                Y.reshape(dim, -1))
-            self.dx = (np.abs(self.mapping.detDG(self.X, find=find))
-                       * np.broadcast_to(self.W, (len(find), nq)))
+            table = shape.evaluate(xp, cells, local)
+            dx = (np.abs(self.mapping.detDG(self.X, find=find))
+                  * np.broadcast_to(self.W, (len(find), nq)))
         else:
             x = np.zeros((dim, 0, nq))
             self.normals = DiscreteField(np.zeros((dim, 0, nq)))
-            ptr, nodes = np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-            val, grad = np.zeros(0), np.zeros((0, dim))
-            self.dx = np.zeros((0, nq))
-        self._xq = x
-        self.nelems = len(find)
-        loc_nodes, V, G, counts = cell_layout(ptr, nodes, val, grad, self.nelems, nq)
-        self._set_layout(loc_nodes, V, G, counts)
+            table = (np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                     np.zeros(0), np.zeros((0, dim)))
+            dx = np.zeros((0, nq))
+        self._attach(CellLayout.from_points(x, dx, np.repeat(tind, nq), *table))
         self._check_gradients()
         logger.info("MeshfreeFacetBasis: %d facets, %d points each, %d local functions.",
                     self.nelems, nq, self.Nbfun)
+
+    shape = property(lambda self: self.parent.shape,
+                     doc="The parent's :class:`~skfem_meshfree.shape.CoupledShapeFunctions`.")
+    zone = property(lambda self: self.parent.zone, doc="The parent's zone.")
+    order = property(lambda self: self.parent.order, doc="Reproducing order n.")
+    support = property(lambda self: self.parent.support, doc="Normalized support c.")
 
     def _check_gradients(self, tol=1e-6):
         """Refuse facet points where the gradients do not reproduce degree n.
@@ -132,15 +140,15 @@ class MeshfreeFacetBasis(MeshfreeBasis):
         """
         if self.nelems == 0 or self.order == 0:
             return
-        from .rk import monomial_exponents
+        lay = self.layout
         p = self.mesh.p
         lo, span = p.min(axis=1), np.ptp(p, axis=1).max()
         s = (p - lo[:, None]) / span
-        xs = (self._xq - lo[:, None, None]) / span
+        xs = (lay.x - lo[:, None, None]) / span
         worst = 0.0
         for e in monomial_exponents(self.mesh.dim(), self.order)[1:]:
             nodal = np.prod(s ** e[:, None], axis=0)
-            g = np.einsum("kdeq,ke->deq", self._G, nodal[self._loc_nodes])
+            g = np.einsum("kdeq,ke->deq", lay.G, nodal[lay.loc_nodes])
             for d in range(len(e)):
                 if e[d] == 0:
                     exact = np.zeros(xs.shape[1:])
@@ -161,7 +169,7 @@ class MeshfreeFacetBasis(MeshfreeBasis):
         """Facets and, for each, the zone element it bounds."""
         mesh = self.mesh
         inzone = np.zeros(mesh.nelements, dtype=bool)
-        inzone[self.tind] = True
+        inzone[self.parent.tind] = True
         f2t = mesh.f2t
         if facets is None:
             b = f2t[1] == -1

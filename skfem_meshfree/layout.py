@@ -11,9 +11,32 @@ and are dropped by the assembly).
 On a uniform grid the union over a cell's points is no larger than what one
 point sees (for Q1 cells and ``c = 2`` both are 4 per direction), so the
 layout adds little work; see the README for the cost model.
+
+- :class:`CellLayout`: the layout of one basis (read-only), what ``asm``, the
+  fast path (:mod:`.assembly`) and :meth:`PointTable.from_layout
+  <skfem_meshfree.tables.PointTable.from_layout>` read.
+- :class:`LayoutBasis`: the scikit-fem basis over a :class:`CellLayout`, the
+  common base of the siblings :class:`~skfem_meshfree.MeshfreeBasis` and
+  :class:`~skfem_meshfree.MeshfreeFacetBasis`.
+- :func:`node_dofs`, :func:`expand_components`, :func:`element_dofs`: the
+  one DOF expansion (a node's DOFs are its ``nodal_dofs``, component by
+  component).
+
+Orientation: the inputs are CSR tables by point, point-major (``grad``
+``(nentries, dim)``); the layout itself is in scikit-fem's orientation, since
+``asm`` reads it: ``x`` ``(dim, ncells, nq)``, ``V`` ``(nbfun, ncells, nq)``,
+``G`` ``(nbfun, dim, ncells, nq)``.
 """
+from dataclasses import dataclass
+
 import numba
 import numpy as np
+from scipy.sparse import coo_matrix
+from skfem import ElementVector
+from skfem.assembly.basis.abstract_basis import AbstractBasis
+from skfem.element import DiscreteField
+
+from .tables import PointTable
 
 
 @numba.njit(cache=True)
@@ -162,3 +185,128 @@ def component_views(blocks, ncomp):
         for c in range(ncomp):
             out.append(buf[base - c:base - c + ncomp])
     return out
+
+
+def node_dofs(nodal_dofs, nodes):
+    """The DOFs of ``nodes``, component by component: ``nodal_dofs[c][nodes]``
+    for c = 0, 1, ... concatenated."""
+    return np.concatenate([nd[nodes] for nd in nodal_dofs])
+
+
+def expand_components(S, nodal_dofs, N):
+    """Node matrix (npts x nnodes) to DOF matrix (ncomp*npts x N), rows
+    ordered component by component like ``CellBasis.probes``."""
+    S = S.tocoo()
+    nc, npts = len(nodal_dofs), S.shape[0]
+    rows = np.concatenate([S.row + c * npts for c in range(nc)])
+    return coo_matrix((np.tile(S.data, nc), (rows, node_dofs(nodal_dofs, S.col))),
+                      shape=(nc * npts, N))
+
+
+def element_dofs(nodal_dofs, loc_nodes):
+    """Global DOFs (ncomp * nbfun, ncells) of the local functions: local
+    function ``ncomp * k + c`` is component c of node ``loc_nodes[k]``."""
+    nc = len(nodal_dofs)
+    ed = np.empty((nc * loc_nodes.shape[0], loc_nodes.shape[1]), dtype=nodal_dofs.dtype)
+    for c in range(nc):
+        ed[c::nc] = nodal_dofs[c][loc_nodes]
+    return ed
+
+
+@dataclass(frozen=True, eq=False)
+class CellLayout:
+    """Scalar shape functions of a basis by cell (scikit-fem's orientation).
+
+    Attributes
+    ----------
+    x : ndarray, (dim, ncells, nq)
+        Integration points.
+    dx : ndarray, (ncells, nq)
+        Their measures.
+    cells : ndarray, (ncells * nq,)
+        The background element holding each point (kept for the point table:
+        output, F-bar).
+    loc_nodes, V, G, counts
+        What :func:`cell_layout` returns.
+    """
+
+    x: np.ndarray
+    dx: np.ndarray
+    cells: np.ndarray
+    loc_nodes: np.ndarray
+    V: np.ndarray
+    G: np.ndarray
+    counts: np.ndarray
+
+    @classmethod
+    def from_points(cls, x, dx, cells, ptr, nodes, val, grad):
+        """Layout of CSR tables by point (points cell by cell, ``dx.shape``)."""
+        ncells, nq = dx.shape
+        return cls(x, dx, np.asarray(cells, dtype=np.int64),
+                   *cell_layout(ptr, nodes, val, grad, ncells, nq))
+
+    @property
+    def ncells(self):
+        return self.dx.shape[0]
+
+
+class LayoutBasis(AbstractBasis):
+    """A scikit-fem basis whose local functions are a :class:`CellLayout`.
+
+    Subclasses call ``AbstractBasis.__init__`` and then :meth:`_attach`.
+    """
+
+    def _attach(self, layout):
+        """Take ``layout``: ``dx``, ``nelems``, ``basis``, ``Nbfun`` and the
+        element DOFs, for a scalar element or ``ElementVector`` of one."""
+        self._layout = layout
+        self.dx = layout.dx
+        self.nelems = layout.ncells
+        nc = self.ncomp
+        self._element_dofs = element_dofs(self.dofs.nodal_dofs, layout.loc_nodes)
+        V, G = layout.V, layout.G
+        if nc == 1:
+            self.basis = [(DiscreteField(V[k], G[k]),) for k in range(len(V))]
+        else:
+            vals, grads = component_views(V, nc), component_views(G, nc)
+            self.basis = [(DiscreteField(v, g),) for v, g in zip(vals, grads)]
+        self.Nbfun = len(self.basis)
+
+    @property
+    def layout(self):
+        """The :class:`CellLayout` (read-only)."""
+        return self._layout
+
+    @property
+    def ncomp(self):
+        """Components of the field (1 for a scalar element)."""
+        return self.elem.dim if isinstance(self.elem, ElementVector) else 1
+
+    @property
+    def scalar_elem(self):
+        """The scalar element (``elem``, or the element of an ``ElementVector``)."""
+        return self.elem.elem if isinstance(self.elem, ElementVector) else self.elem
+
+    @property
+    def element_dofs(self):
+        """Global DOFs of the local functions of each cell, (Nbfun, nelems)."""
+        return self._element_dofs
+
+    def point_table(self):
+        """The integration points and scalar shape functions as a
+        :class:`~skfem_meshfree.tables.PointTable` (built from the layout that
+        ``asm`` reads, so static assembly and the time loop share it), with the
+        background element of every point."""
+        lay = self._layout
+        return PointTable.from_layout(lay.x, lay.dx, lay.cells, lay.loc_nodes, lay.V, lay.G,
+                                      lay.counts, self.mesh.nvertices)
+
+    def global_coordinates(self):
+        """Integration point coordinates as a DiscreteField (dim, nelems, nqp)."""
+        return DiscreteField(self._layout.x)
+
+    def split_bases(self):
+        """Scalar bases of the components (for ``basis.split``)."""
+        if self.ncomp == 1:
+            return [self]
+        return [self.with_element(self.scalar_elem)] * self.ncomp

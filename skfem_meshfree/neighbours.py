@@ -123,20 +123,29 @@ def find_neighbours(x, xp, ap, spherical=False):
     npart = len(xp)
     if npart == 0 or npts == 0:
         return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return _grouped_pairs(x, xp, ap, spherical, 1.0 - EDGE_TOL, 0.0)
+
+
+def _grouped_pairs(y, xp, ap, spherical, shrink, reach):
+    """CSR by row of the pairs (row i of ``y``, particle I) with
+    ``|y_i - x_I| < ap[I] * shrink + reach[i]``, particles ascending per row;
+    searched with one tree per group of similar support (:func:`_support_groups`)."""
+    npart = len(xp)
+    reach = np.broadcast_to(np.asarray(reach, dtype=np.float64), (len(y),))
     p = 2 if spherical else np.inf
-    tree = cKDTree(x)
+    tree = cKDTree(y)
     keys = []
     for grp in _support_groups(ap):
         sub = cKDTree(xp[grp])
-        S = tree.sparse_distance_matrix(sub, float(ap[grp].max()), p=p,
+        S = tree.sparse_distance_matrix(sub, float(ap[grp].max() + reach.max()), p=p,
                                         output_type="ndarray")
         part = grp[S["j"]]
-        keep = S["v"] < ap[part] * (1.0 - EDGE_TOL)
+        keep = S["v"] < ap[part] * shrink + reach[S["i"]]
         keys.append(S["i"][keep].astype(np.int64) * npart + part[keep])
     key = np.sort(np.concatenate(keys))
-    pts, part = np.divmod(key, npart)
-    ptr = np.zeros(npts + 1, dtype=np.int64)
-    np.cumsum(np.bincount(pts, minlength=npts), out=ptr[1:])
+    row, part = np.divmod(key, npart)
+    ptr = np.zeros(len(y) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(row, minlength=len(y)), out=ptr[1:])
     return ptr, part
 
 
@@ -201,20 +210,7 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
             f"particles per point), above the limit of {limit / 1e9:.3g} GB "
             "(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); use a "
             "smaller support.", estimate=nbytes, pairs=npairs, limit=limit)
-    p = 2 if spherical else np.inf
-    tree = cKDTree(centre.T)
-    keys = []
-    for grp in _support_groups(ap):
-        sub = cKDTree(xp[grp])
-        S = tree.sparse_distance_matrix(sub, float(ap[grp].max() + reach.max()), p=p,
-                                        output_type="ndarray")
-        part = grp[S["j"]]
-        keep = S["v"] < ap[part] + reach[S["i"]]
-        keys.append(S["i"][keep].astype(np.int64) * npart + part[keep])
-    key = np.sort(np.concatenate(keys))
-    c, cand = np.divmod(key, npart)
-    cptr = np.zeros(len(ucells) + 1, dtype=np.int64)
-    np.cumsum(np.bincount(c, minlength=len(ucells)), out=cptr[1:])
+    cptr, cand = _grouped_pairs(centre.T, xp, ap, spherical, 1.0, reach)
     return _filter_candidates(np.ascontiguousarray(x, dtype=np.float64),
                               cell_slot.astype(np.int64).ravel(), cptr, cand,
                               np.ascontiguousarray(xp, dtype=np.float64),

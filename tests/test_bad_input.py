@@ -468,9 +468,9 @@ def test_suggested_support_fits(monkeypatch):
 def test_memory_estimate_bounds_the_real_pairs():
     m = make_mesh("quad", 12, 0.2)
     mf = MeshfreeBasis(m, QUAD, integration="gauss")
-    x = mf._xq.reshape(2, -1).T
-    cells = mf._point_cells
-    ptr, _ = nb.find_neighbours_in_cells(x, cells, m, mf._xp, mf.a)
-    est = nb.estimate_neighbour_memory(x, cells, m, mf._xp, mf.a)
+    x = mf.layout.x.reshape(2, -1).T
+    cells = mf.point_cells
+    ptr, _ = nb.find_neighbours_in_cells(x, cells, m, mf.zone.xp, mf.a)
+    est = nb.estimate_neighbour_memory(x, cells, m, mf.zone.xp, mf.a)
     real = ptr[-1] * 8.0 * (4 + 2 * 2)
     assert real <= est < 20 * real

@@ -32,7 +32,7 @@ def test_dofs_match_scikit_fem(kind, vector):
     assert np.array_equal(mf.get_dofs().flatten(), b)
     # a particle's DOFs are its node's DOFs
     for k in range(mf.Nbfun):
-        node = mf._loc_nodes[k // mf.ncomp]
+        node = mf.layout.loc_nodes[k // mf.ncomp]
         assert np.array_equal(mf.element_dofs[k], ref.nodal_dofs[k % mf.ncomp][node])
 
 

@@ -39,12 +39,12 @@ def first_constraint(mf):
     dim = mf.mesh.dim()
     tot = np.zeros((dim, nn))
     big = np.zeros(nn)
-    for k in range(mf._V.shape[0]):
-        nodes = mf._loc_nodes[k]
+    for k in range(mf.layout.V.shape[0]):
+        nodes = mf.layout.loc_nodes[k]
         for d in range(dim):
-            term = (mf._G[k, d] * mf.dx).sum(axis=1)
+            term = (mf.layout.G[k, d] * mf.dx).sum(axis=1)
             np.add.at(tot[d], nodes, term)
-            np.maximum.at(big, nodes, np.abs(mf._G[k, d] * mf.dx).max(axis=1))
+            np.maximum.at(big, nodes, np.abs(mf.layout.G[k, d] * mf.dx).max(axis=1))
     return tot, big
 
 

@@ -4,6 +4,7 @@ import pytest
 import skfem
 
 from skfem_meshfree import MeshfreeBasis
+from skfem_meshfree.layout import expand_components
 from skfem_meshfree.zones import interface_nodes
 
 from .helpers import element_for, make_mesh, with_zones
@@ -82,7 +83,7 @@ def test_fe_and_meshfree_sides_agree_along_the_interface(kind, vector):
     V, _ = mf.evaluate(x, cells=cells)
     # FE side: the trace of the P1/Q1 field on a facet depends on its nodes only
     fe_side = full.probes(x) @ d
-    mf_side = mf._expand_components(V) @ d
+    mf_side = expand_components(V, mf.nodal_dofs, mf.N) @ d
     assert np.abs(fe_side - mf_side).max() < 1e-11 * np.abs(d).max()
 
 
@@ -91,7 +92,7 @@ def test_kronecker_delta_at_fe_nodes(kind):
     m = with_zones(make_mesh(kind, 8, 0.0 if kind == "line" else 0.2, 2))
     mf = MeshfreeBasis(m, element_for(kind), elements="mf", order=1, support=2.0)
     nodes = mf.fe_nodes
-    cells, local = mf._node_cells(nodes)
+    cells, local = mf.zone.node_cells(nodes)
     V, _ = mf.evaluate(m.p[:, nodes], cells=cells)
     V = V.toarray()
     assert np.abs(V[np.arange(len(nodes)), nodes] - 1).max() < 1e-12

@@ -75,8 +75,8 @@ def test_2d_linear_values_path_equals_the_general_kernel():
         edge = np.vstack([rng.uniform(0, 1, 50), np.zeros(50)])  # on the FE boundary
         x = np.hstack([inside, edge])
         cells, local = mf.locate(x)
-        val = mf._evaluate(x.T, cells, local, gradient=False)
-        ref = mf._evaluate(x.T, cells, local, gradient=True)
+        val = mf.shape.evaluate(x.T, cells, local.T, gradient=False)
+        ref = mf.shape.evaluate(x.T, cells, local.T, gradient=True)
         assert np.array_equal(val[0], ref[0]) and np.array_equal(val[1], ref[1])
         assert np.abs(val[2] - ref[2]).max() < 1e-13
         # and it reproduces linear fields, particles and FE nodes together

@@ -11,8 +11,14 @@ zone, their weights and their local coordinates in the background element.
   point per node, its median-dual cell.
 
 Smoothed schemes also return :class:`Smoothing`: the boundary quadrature of
-every cell (:mod:`.smoothing`), from which the basis computes smoothed
+every cell (:mod:`.smoothing`), from which the shape functions give smoothed
 gradients (eq. 15).
+
+Every scheme reads a :class:`~skfem_meshfree.zones.Zone` (mesh, elements,
+mapping) and its own parameters, not the basis.  Orientation: points and local
+coordinates are point-major, ``(npoints, dim)``, points ordered cell by cell
+(``nq`` per cell); only the reference rule ``X`` keeps scikit-fem's
+``(dim, nq)``.
 """
 from dataclasses import dataclass
 
@@ -35,7 +41,7 @@ class Smoothing:
         Entries of point g: ``idx[ptr[g]:ptr[g+1]]`` index ``xb``.
     nw : ndarray, (nentries, dim)
         Outward normal times weight of each entry.
-    local : ndarray or None, (dim, nb)
+    local : ndarray or None, (nb, dim)
         Reference coordinates of ``xb`` in ``cells`` when known (else None).
     """
 
@@ -55,11 +61,11 @@ class IntegrationPoints:
     ----------
     X, W : ndarray
         Reference points ``(dim, nq)`` and weights ``(nq,)``.
-    x : ndarray, (dim, ncells, nq)
+    x : ndarray, (ncells * nq, dim)
         Global coordinates.
     dx : ndarray, (ncells, nq)
         Weights times Jacobians: the measure of each point.
-    local : ndarray, (dim, ncells * nq)
+    local : ndarray, (ncells * nq, dim)
         Local coordinates of each point in its background element.
     cells : ndarray, (ncells * nq,)
         The zone element containing each point (where it is evaluated).
@@ -76,24 +82,30 @@ class IntegrationPoints:
     smoothing: Smoothing | None = None
 
 
-def integration_points(basis, scheme):
-    """Integration points of ``basis``' zone for the named scheme."""
+def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points=2):
+    """Integration points of ``zone`` (a :class:`~skfem_meshfree.zones.Zone`)
+    for the named scheme.
+
+    ``rule`` is the reference Gauss rule ``(X, W)`` of ``"gauss"``;
+    ``intorder`` is only checked (it applies to ``"gauss"`` alone);
+    ``segment_points`` is the smoothed schemes' rule per cell side.
+    """
     if scheme == "gauss":
         from .gauss import gauss_points
-        return gauss_points(basis)
+        return gauss_points(zone, *rule)
     if scheme in ("scni", "lbi"):
-        if basis.intorder is not None:
+        if intorder is not None:
             raise ValueError(f"intorder applies to integration='gauss' only; "
                              f"integration={scheme!r} has a fixed rule.")
-        if len(basis.tind) == 0:  # an empty zone: no points at all
-            dim = basis.mesh.dim()
+        if len(zone.tind) == 0:  # an empty zone: no points at all
+            dim = zone.dim
             return IntegrationPoints(X=np.zeros((dim, 1)), W=np.ones(1),
-                                     x=np.zeros((dim, 0, 1)), dx=np.zeros((0, 1)),
-                                     local=np.zeros((dim, 0)),
+                                     x=np.zeros((0, dim)), dx=np.zeros((0, 1)),
+                                     local=np.zeros((0, dim)),
                                      cells=np.zeros(0, dtype=np.int64))
         if scheme == "lbi":
             from .lbi import lbi_points
-            return lbi_points(basis)
+            return lbi_points(zone, segment_points)
         from .scni import scni_points
-        return scni_points(basis)
+        return scni_points(zone, segment_points)
     raise ValueError(f"integration={scheme!r}; use one of {SCHEMES}.")

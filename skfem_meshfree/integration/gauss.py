@@ -1,21 +1,28 @@
-"""Gauss integration of a meshfree zone on its background elements."""
+"""Gauss integration of a meshfree zone on its background elements.
+
+Points and local coordinates point-major, ``(npoints, dim)``.
+"""
 import numpy as np
 
 from . import IntegrationPoints
 
 
-def gauss_points(basis):
-    """The background element's Gauss rule on every cell of the zone.
+def cell_points(zone, X):
+    """Global coordinates (ncells * nq, dim) of reference points ``X`` (dim, nq)
+    in every zone cell, and their local coordinates, cell by cell."""
+    x = np.asarray(zone.mapping.F(X, tind=zone.tind))  # (dim, ncells, nq)
+    local = np.tile(X.T, (len(zone.tind), 1))
+    return np.ascontiguousarray(x.reshape(X.shape[0], -1).T), local
 
-    Uses the rule already chosen for ``basis`` (``basis.X``, ``basis.W`` from
-    ``intorder``), so the points are those of a ``CellBasis`` on the same
-    elements.
+
+def gauss_points(zone, X, W):
+    """The Gauss rule ``X`` (dim, nq), ``W`` (nq,) on every cell of the zone.
+
+    The basis passes the rule chosen from ``intorder`` like ``CellBasis``, so
+    the points are those of a ``CellBasis`` on the same elements.
     """
-    X, W = basis.X, basis.W
-    tind = basis.tind
-    x = basis.mapping.F(X, tind=tind)  # (dim, ncells, nq)
-    dx = np.abs(basis.mapping.detDF(X, tind=tind)) * W[None, :]
-    local = np.broadcast_to(X[:, None, :], (X.shape[0], len(tind), X.shape[1]))
-    return IntegrationPoints(X=X, W=W, x=np.asarray(x), dx=dx,
-                             local=local.reshape(X.shape[0], -1),
+    tind = zone.tind
+    x, local = cell_points(zone, X)
+    dx = np.abs(zone.mapping.detDF(X, tind=tind)) * W[None, :]
+    return IntegrationPoints(X=X, W=W, x=x, dx=dx, local=local,
                              cells=np.repeat(tind, X.shape[1]))

@@ -8,11 +8,14 @@ gradient the smoothed gradient over the sub-cell's boundary (1 or 2 Gauss
 points per side, ``segment_points``; 2 x 2 per face).  The points coincide with a Q1 FE zone's Gauss
 points, so stresses and internal variables live on the same points on both
 sides of an interface.
+
+Points and local coordinates point-major, ``(npoints, dim)``.
 """
 import numpy as np
 from skfem.quadrature import get_quadrature
 
 from . import IntegrationPoints, Smoothing
+from .gauss import cell_points
 from .smoothing import zone_pieces
 
 
@@ -37,16 +40,17 @@ def cell_entries(pieces, piece_of_point):
 
 
 def boundary_points(pieces):
-    """Boundary points (nb, dim), their elements and reference coordinates."""
+    """Boundary points (nb, dim), their elements and reference coordinates
+    (nb, dim) where known."""
     nqb, dim = pieces.xb.shape[1:]
-    lb = None if pieces.lb is None else pieces.lb.reshape(-1, dim).T
+    lb = None if pieces.lb is None else pieces.lb.reshape(-1, dim)
     return pieces.xb.reshape(-1, dim), np.repeat(pieces.owner, nqb), lb
 
 
-def lbi_points(basis):
-    """Integration points of ``integration="lbi"``."""
-    mesh, tind = basis.mesh, basis.tind
-    P = zone_pieces(mesh, tind, basis.segment_points)
+def lbi_points(zone, segment_points=2):
+    """Integration points of ``integration="lbi"`` on a zone."""
+    mesh, tind = zone.mesh, zone.tind
+    P = zone_pieces(mesh, tind, segment_points)
     X, W = _low_order_rule(mesh)
     ref = mesh.init_refdom().p  # (dim, nv) reference vertices
     nv = ref.shape[1]
@@ -57,11 +61,10 @@ def lbi_points(basis):
                            "each vertex sub-cell.")
     ne = len(tind)
     piece = (np.arange(ne)[:, None] * nv + k_of_q[None, :]).ravel()
-    x = basis.mapping.F(X, tind=tind)
+    x, local = cell_points(zone, X)
     dx = P.vol[piece].reshape(ne, X.shape[1])
     xb, cb, lb = boundary_points(P)
     ptr, idx, nw = cell_entries(P, piece)
-    local = np.broadcast_to(X[:, None, :], (X.shape[0], ne, X.shape[1])).reshape(X.shape[0], -1)
-    return IntegrationPoints(X=X, W=W, x=np.asarray(x), dx=dx, local=local,
+    return IntegrationPoints(X=X, W=W, x=x, dx=dx, local=local,
                              cells=np.repeat(tind, X.shape[1]),
                              smoothing=Smoothing(xb, cb, ptr, idx, nw, lb))

@@ -11,6 +11,8 @@ faces between two pieces of the same cell cancel and are dropped.
 Known weaknesses, which the tests show rather than hide: spurious low-energy
 modes with small supports or n = 2; at interface nodes shared with FE the
 nodal cell holds only the meshfree side.
+
+Points and local coordinates point-major, ``(npoints, dim)``.
 """
 import numpy as np
 
@@ -19,10 +21,10 @@ from .lbi import boundary_points
 from .smoothing import zone_pieces
 
 
-def scni_points(basis):
+def scni_points(zone, segment_points=2):
     """Integration points of ``integration="scni"`` (one per zone node)."""
-    mesh, tind = basis.mesh, basis.tind
-    P = zone_pieces(mesh, tind, basis.segment_points)
+    mesh, tind = zone.mesh, zone.tind
+    P = zone_pieces(mesh, tind, segment_points)
     nodes, cell_of_piece = np.unique(P.node, return_inverse=True)
     nn = len(nodes)
     nf = P.face_ptr[1] - P.face_ptr[0]
@@ -40,8 +42,8 @@ def scni_points(basis):
     nw = (net[:, None, None] * P.nw[face]).reshape(-1, dim)
     vol = np.bincount(cell_of_piece.ravel(), weights=P.vol, minlength=nn)
     xb, cb, lb = boundary_points(P)
-    cells, local = basis._node_cells(nodes)
-    x = mesh.p[:, nodes][:, :, None]  # (dim, nn, 1)
+    cells, local = zone.node_cells(nodes)
+    x = np.ascontiguousarray(mesh.p[:, nodes].T)  # (nn, dim)
     return IntegrationPoints(X=np.zeros((dim, 1)), W=np.ones(1), x=x,
                              dx=vol[:, None], local=local, cells=cells,
                              smoothing=Smoothing(xb, cb, ptr, idx, nw, lb))
