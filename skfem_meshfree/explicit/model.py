@@ -659,7 +659,7 @@ class Model:
         nstep = 0
         E = self._energy
 
-        def sample(fi, v_full, force_now=True):
+        def sample(fi, v_full):
             ek = 0.5 * float(np.sum(v_full * self._mass_times(v_full)))
             if E["initial"] is None:
                 E["initial"] = ek  # the energy the body starts with
