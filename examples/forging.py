@@ -137,7 +137,7 @@ def contact_table(run_data, every=0.05):
     from the XDMF frames (nodes of the top face inside the punch)."""
     s_all, force, r, m, bases, model, punch = run_data
     rows = []
-    with meshio.xdmf.TimeSeriesReader(run_data_path(run_data)) as rd:
+    with meshio.xdmf.TimeSeriesReader(r.output) as rd:
         rd.read_points_cells()
         frames = [rd.read_data(k) for k in range(rd.num_steps)]
     top = np.nonzero(np.isclose(m.p[1], H))[0]
@@ -157,10 +157,6 @@ def contact_table(run_data, every=0.05):
             picked.append(row)
             nxt += every
     return picked
-
-
-def run_data_path(run_data):
-    return run_data[2].output
 
 
 def figures(fe, co, out):

@@ -40,6 +40,19 @@ def _vector(v, dim, name):
     return v
 
 
+def _radius(radius):
+    r = float(radius)
+    if not (np.isfinite(r) and r > 0):
+        raise ValueError(f"radius={radius!r} must be positive.")
+    return r
+
+
+def _radial_gap(r, radius):
+    """Distance beyond ``radius`` and unit direction of the vectors r (npts, dim)."""
+    dist = np.linalg.norm(r, axis=1)
+    return dist - radius, r / np.where(dist > 0, dist, 1.0)[:, None]
+
+
 class RigidTool:
     """Base class: a rigid surface translating with ``velocity(t)``."""
 
@@ -99,16 +112,11 @@ class _Round(RigidTool):
             raise ValueError(f"{type(self).__name__} is a {dim}D tool: center needs "
                              f"{dim} coordinates, got {self.dim}.")
         self.reference = _vector(center, self.dim, "center")
-        self.radius = float(radius)
-        if not (np.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"radius={radius!r} must be positive.")
+        self.radius = _radius(radius)
         super().__init__(velocity)
 
     def gap(self, x):
-        r = x - self.position()
-        dist = np.linalg.norm(r, axis=1)
-        n = r / np.where(dist > 0, dist, 1.0)[:, None]
-        return dist - self.radius, n
+        return _radial_gap(x - self.position(), self.radius)
 
 
 class RigidCircle(_Round):
@@ -134,17 +142,12 @@ class RigidCylinder(RigidTool):
         self.reference = _vector(point, 3, "point")
         a = _vector(axis, 3, "axis")
         self.axis = a / np.linalg.norm(a)
-        self.radius = float(radius)
-        if not (np.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"radius={radius!r} must be positive.")
+        self.radius = _radius(radius)
         super().__init__(velocity)
 
     def gap(self, x):
         r = x - self.position()
-        r = r - np.outer(r @ self.axis, self.axis)
-        dist = np.linalg.norm(r, axis=1)
-        n = r / np.where(dist > 0, dist, 1.0)[:, None]
-        return dist - self.radius, n
+        return _radial_gap(r - np.outer(r @ self.axis, self.axis), self.radius)
 
 
 class RigidPolyline(RigidTool):

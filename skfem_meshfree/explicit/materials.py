@@ -151,6 +151,17 @@ def _det3(F):
 
 
 @numba.njit(cache=True, inline="always")
+def _matmul3(A, B, out):
+    """``out = A @ B`` for 3 x 3 matrices (out distinct from A and B)."""
+    for i in range(3):
+        for j in range(3):
+            c = 0.0
+            for k in range(3):
+                c += A[i, k] * B[k, j]
+            out[i, j] = c
+
+
+@numba.njit(cache=True, inline="always")
 def inv_transpose(F, J, out):
     """:math:`F^{-T}` of a 3 x 3 matrix with determinant J into ``out``."""
     out[0, 0] = (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]) / J
@@ -244,12 +255,7 @@ def point_stress(kind, prm, F, hist, probe, P, S):
             for j in range(3):
                 W[i, j] *= 2.0 * mu
             W[i, i] += lam * tr
-        for i in range(3):  # P = F S
-            for j in range(3):
-                c = 0.0
-                for k in range(3):
-                    c += F[i, k] * W[k, j]
-                P[i, j] = c
+        _matmul3(F, W, P)
     elif kind == NEOHOOKE:
         inv_transpose(F, J, W)
         lj = math.log(J)
@@ -285,12 +291,7 @@ def _j2(prm, F, J, hist, probe, P, S):
             for k in range(3):
                 c += C[i, k] * F[j, k]
             W[i, j] = c  # Cp^{-1} F^T
-    for i in range(3):
-        for j in range(3):
-            c = 0.0
-            for k in range(3):
-                c += F[i, k] * W[k, j]
-            b[i, j] = c
+    _matmul3(F, W, b)
     if b[0, 2] == 0.0 and b[1, 2] == 0.0:  # plane strain / 1D: a 2 x 2 block
         m = 0.5 * (b[0, 0] + b[1, 1])
         hd = 0.5 * (b[0, 0] - b[1, 1])
@@ -333,12 +334,7 @@ def _j2(prm, F, J, hist, probe, P, S):
                     c += Q[i, k] * math.exp(2.0 * e[k]) * Q[j, k]
                 b[i, j] = c
         inv_transpose(F, J, W)  # W = F^{-T}
-        for i in range(3):
-            for j in range(3):
-                c = 0.0
-                for k in range(3):
-                    c += b[i, k] * W[k, j]
-                C[i, j] = c  # b F^{-T}
+        _matmul3(b, W, C)  # b F^{-T}
         for i in range(3):
             for j in range(i, 3):
                 c = 0.0
@@ -356,12 +352,7 @@ def _j2(prm, F, J, hist, probe, P, S):
             for k in range(3):
                 c += Q[i, k] * (p + t[k]) * Q[j, k]
             b[i, j] = c
-    for i in range(3):
-        for j in range(3):
-            c = 0.0
-            for k in range(3):
-                c += b[i, k] * W[k, j]
-            P[i, j] = c
+    _matmul3(b, W, P)
     return q / J
 
 
