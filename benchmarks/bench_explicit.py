@@ -20,9 +20,25 @@ material yields under it.
    numpy, every step: time per step and the ratio.
 5. The stable-step estimate (Lanczos): products with K per estimate, and its
    cost in steps.
+
+``--taylor`` runs the 3D section instead (issue 12): the Taylor bar of
+``examples/taylor_bar.py`` (hexahedra, J2 with linear hardening, F-bar,
+penalty wall) at its ``LEVELS``, FE-only, coupled and pure meshfree, for the
+the steps from 10 to 20 us (``--window``; the impact, where the stable step
+falls and is re-estimated most; the fixed cost of a run cancels in the
+difference of two runs): microseconds per point per step all-in (``Model.run`` with its
+stable-step policy) and of the force kernel alone (one call over all zones,
+history written), the stable-step estimates made, and the coupled / FE and
+meshfree / FE ratios.  With ``--baseline DIR`` (a checkout of the code before,
+e.g. a git worktree of an older commit) every configuration is measured in a
+child process for the baseline and for this tree, alternately, and the
+before / after ratios are printed.  Writes ``benchmarks/results/explicit_3d.json``.
 """
 import argparse
 import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -205,8 +221,132 @@ def main(steps=300, baseline_steps=20):
     return out
 
 
+# -- 3D: the Taylor bar ----------------------------------------------------------
+
+def taylor_one(level, model, t1, t2, reps=5):
+    """One configuration, in this process, with whatever skfem_meshfree it imports:
+    the steps from ``t1`` to ``t2`` (s) of the impact (the difference of a run to
+    t1 and one to t2: the fixed cost of a run cancels), then the kernel alone at
+    the final state."""
+    import importlib.util
+    import inspect
+
+    import skfem_meshfree
+    root = Path(skfem_meshfree.__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("taylor_bar", root / "examples" /
+                                                  "taylor_bar.py")
+    tb = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tb)
+
+    def window(t):
+        m, bases, md = tb.build(level, model)
+        md.stable_time_step()
+        t0 = time.perf_counter()
+        r = md.run(t, progress=False, record_every=10)
+        return time.perf_counter() - t0, r, md
+    window(0.5e-6)  # compile (or load) every kernel the run uses
+    wa, ra, _ = window(t1)
+    wb, rb, md = window(t2)
+    npts = sum(t.npoints for t in md.tables)
+    nsteps = rb.steps - ra.steps
+    wall = wb - wa
+    # the kernel alone at the final state, as the run calls it (history written)
+    kw = {"monitor": True} if "monitor" in inspect.signature(md._fint).parameters else {}
+    f = np.zeros((md.nnodes, md.dim))
+    keep = [h.copy() for h in md.hist]
+    best = np.inf
+    for _ in range(reps):
+        f[:] = 0.0
+        t1 = time.perf_counter()
+        md._fint(md.d, f, False, **kw)
+        best = min(best, time.perf_counter() - t1)
+        for h, k in zip(md.hist, keep):
+            h[:] = k
+    return {"level": level, "model": model, "points": npts, "steps": int(nsteps),
+            "window (us)": [float(ra.time[-1] * 1e6), float(rb.time[-1] * 1e6)],
+            "stable dt estimates": len(rb.stable_dt) - len(ra.stable_dt), "wall s": wall,
+            "us per point per step (all-in)": wall / nsteps / npts * 1e6,
+            "us per point per step (kernel)": best / npts * 1e6,
+            "kernel share of the run": best * nsteps / wall,
+            "max effective plastic strain": float(max(h[:, 6].max() for h in md.hist)),
+            "code": str(root)}
+
+
+def _child(code, level, model, window):
+    env = dict(os.environ, PYTHONPATH=str(code))
+    out = subprocess.run([sys.executable, __file__, "--taylor-one", str(level), model,
+                          str(window[0]), str(window[1])], env=env, capture_output=True,
+                         text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def taylor_main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), window=(10e-6, 20e-6),
+                baseline=None):
+    here = HERE.parent
+    codes = {"after": here} if baseline is None else {"before": Path(baseline), "after": here}
+    rows = []
+    for level in levels:
+        for model in models:
+            for label, code in codes.items():  # before and after alternately
+                row = _child(code, level, model, window)
+                row["code"] = label
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    key = "us per point per step (all-in)"
+    kkey = "us per point per step (kernel)"
+
+    def get(label, level, model):
+        return next((r for r in rows if (r["code"], r["level"], r["model"]) ==
+                     (label, level, model)), None)
+    summary = []
+    for level in levels:
+        for label in codes:
+            fe = get(label, level, "fe")
+            for model in models:
+                r = get(label, level, model)
+                line = {"code": label, "level": level, "model": model, "points": r["points"],
+                        "all-in": r[key], "kernel": r[kkey],
+                        "estimates": r["stable dt estimates"], "steps": r["steps"]}
+                if fe is not None:
+                    line["per step / fe (all-in)"] = (r[key] * r["points"]) / (
+                        fe[key] * fe["points"])
+                if label == "after" and "before" in codes:
+                    b = get("before", level, model)
+                    line["before / after (all-in)"] = b[key] / r[key]
+                    line["before / after (kernel)"] = b[kkey] / r[kkey]
+                summary.append(line)
+    print("\ncode   level model    points  all-in us/pt/step  kernel  estimates  "
+          "vs fe  before/after (all-in, kernel)")
+    for ln in summary:
+        print(f"{ln['code']:6s} {ln['level']:5d} {ln['model']:8s} {ln['points']:6d}  "
+              f"{ln['all-in']:17.3f}  {ln['kernel']:6.3f}  {ln['estimates']:9d}  "
+              f"{ln.get('per step / fe (all-in)', float('nan')):5.2f}  "
+              f"{ln.get('before / after (all-in)', float('nan')):5.2f} "
+              f"{ln.get('before / after (kernel)', float('nan')):5.2f}")
+    out = {"window (us)": [window[0] * 1e6, window[1] * 1e6], "runs": rows,
+           "summary": summary}
+    (HERE / "results").mkdir(exist_ok=True)
+    (HERE / "results" / "explicit_3d.json").write_text(json.dumps(out, indent=1, default=float))
+    return out
+
+
 if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--taylor-one":
+        lv, mdl, t1, t2 = sys.argv[2:6]
+        print(json.dumps(taylor_one(int(lv), mdl, float(t1), float(t2)), default=float))
+        sys.exit(0)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--taylor", action="store_true", help="the 3D section (Taylor bar)")
+    ap.add_argument("--levels", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--models", nargs="+", default=["fe", "coupled", "mf"])
+    ap.add_argument("--window", type=float, nargs=2, default=[10.0, 20.0],
+                    help="the time window of the Taylor bar runs, us")
+    ap.add_argument("--baseline", default=None,
+                    help="a checkout of the code before, measured alternately")
     args = ap.parse_args()
-    main(args.steps)
+    if args.taylor:
+        taylor_main(tuple(args.levels), tuple(args.models),
+                    (args.window[0] * 1e-6, args.window[1] * 1e-6), args.baseline)
+    else:
+        main(args.steps)

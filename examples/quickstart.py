@@ -125,8 +125,14 @@ def energy_norm(w):
     return ddot(linear_stress(LAM, MU)(e), e)
 
 
-def solve(mesh, mf_radius=2.0, order=1, support=2.0, intorder=None):
+def solve(mesh, mf_radius=2.0, order=1, support=2.0, intorder=None,
+          support_shape="directional"):
     """Solve the coupled (or, with mf_radius=0, pure FE) problem.
+
+    ``support_shape="directional"``: supports sized per axis by the nodes'
+    extents, since the cells around the hole are stretched (isotropic
+    supports span up to 4 node rows across them: a ``SupportOverlapWarning``;
+    the errors differ by under 5% either way).
 
     Returns a dict with the solution, the bases and the measured figures.
     """
@@ -139,7 +145,7 @@ def solve(mesh, mf_radius=2.0, order=1, support=2.0, intorder=None):
     mf = None
     if in_mf.any():
         mf = MeshfreeBasis(mesh, e, elements=np.nonzero(in_mf)[0], order=order,
-                           support=support, intorder=intorder)
+                           support=support, intorder=intorder, support_shape=support_shape)
         bases.append(mf)
     t1 = time.perf_counter()
     K = skfem.asm(linear_elasticity(LAM, MU), bases)

@@ -8,8 +8,9 @@ the quarter cylinder), symmetry planes x = 0 and y = 0.  Models: ``fe``
 (Q1, 2 x 2 x 2 Gauss, F-bar), ``coupled`` (meshfree, n = 1, c = 2, LBI,
 ``boundary="fe"``, over the impact third of the bar, FE beyond) and ``mf``
 (pure meshfree).  The wall is node-to-plane penalty contact on the impact
-end's boundary nodes; its work is booked in the energy balance (the wall
-removes kinetic energy from the nodes it stops).
+end's boundary nodes, ten times stiffer than the default (``WALL_PENALTY``);
+its work is booked in the energy balance (the wall removes kinetic energy from
+the nodes it stops).
 
 Prints, per model and refinement: final length, impact-face radius (outer
 rim of the face) and the radius in contact with the wall, the largest
@@ -37,6 +38,14 @@ L0, R0, V0 = 32.4, 3.2, 227e3  # mm, mm, mm/s
 MAT = dict(E=117e3, nu=0.35, yield_stress=400.0, hardening=100.0)
 RHO = 8.93e-9
 LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, along the bar)
+#: Penalty factor beta of the wall (Contact's default is 0.1).  The impact
+#: pressure is about rho c v0 = 9 GPa: with beta = 0.1 the face penetrates the
+#: wall by 0.25-0.59 of a cell during the shock (about 0.1 mm is left at the
+#: axis at the end) and the rim rolls up off the wall (lift 0.74-0.79 mm, face
+#: radius 7.57-7.63 mm); beta = 1 gives 7.42-7.44 mm and a lift of 0.35-0.53 mm
+#: for about 3% more steps, beta = 10 7.39-7.40 mm for 16% more (measured,
+#: FE-only, levels 1-2).
+WALL_PENALTY = 1.0
 
 
 def quarter_bar(nr, nz):
@@ -73,7 +82,8 @@ def build(level, model):
     # nodes near it, which may roll onto the wall)
     bnd = m.boundary_nodes()
     wall_nodes = bnd[m.p[2, bnd] < 0.25 * L0]
-    md.add_contact(RigidPlane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), wall_nodes, name="wall")
+    md.add_contact(RigidPlane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), wall_nodes,
+                   penalty=WALL_PENALTY, name="wall")
     return m, bases, md
 
 

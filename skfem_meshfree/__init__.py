@@ -14,9 +14,12 @@ from .checks import InvalidMeshError
 from .constraints import condense_nodal
 from .facet import MeshfreeFacetBasis
 from .neighbours import SupportTooLargeError
+from .solvers import SolverError, solver
+from .zones import SupportOverlapWarning
 
 __all__ = ["MeshfreeBasis", "MeshfreeFacetBasis", "InconsistentMomentError",
            "InvalidMeshError", "SupportTooLargeError", "Order2BoundaryWarning",
            "InterfaceOrderWarning", "NonBilinearFormWarning", "MeshfreeDerivativeError",
-           "condense_nodal", "set_fast_assembly"]
+           "condense_nodal", "set_fast_assembly", "solver", "SolverError",
+           "SupportOverlapWarning"]
 __version__ = "0.1.0"

@@ -16,18 +16,26 @@ import warnings
 import numpy as np
 from skfem.element import DiscreteField
 
+from .blocks import build_layout
 from .checks import InvalidMeshError, check_mesh_element, check_zone_mesh, zone_elements
-from .integration import integration_points
+from .integration import CELLWISE, integration_points
 from .integration.smoothing import segment_rule
 from .kernels import parse_kernel
 from .layout import CellLayout, LayoutBasis
 from .nodal import NodalTransform
 from .probes import PointEvaluation
 from .shape import CoupledShapeFunctions, InconsistentMomentError
-from .zones import InterfaceOrderWarning, Order2BoundaryWarning, Zone, normalized_support
+from .zones import (
+    InterfaceOrderWarning,
+    Order2BoundaryWarning,
+    SupportOverlapWarning,
+    Zone,
+    check_support_shape,
+    normalized_support,
+)
 
 __all__ = ["MeshfreeBasis", "InconsistentMomentError", "InvalidMeshError",
-           "InterfaceOrderWarning", "Order2BoundaryWarning"]
+           "InterfaceOrderWarning", "Order2BoundaryWarning", "SupportOverlapWarning"]
 logger = logging.getLogger(__name__)
 
 
@@ -106,6 +114,18 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         with the same energy errors for n = 1 but up to 2x larger L2 errors on
         graded meshes and 20-40% larger energy errors for n = 2 (README,
         "Integration").  1D cells have points, 3D faces always get 2 x 2.
+    support_shape : {"isotropic", "directional"}
+        ``"isotropic"`` (default): :math:`a_I = c\,h_I`, :math:`h_I` the
+        longest edge at node I.  ``"directional"``: :math:`a_{Id} = c\,h_{Id}`,
+        :math:`h_{Id}` the node's extent along axis d (the largest
+        :math:`|x_{Jd} - x_{Id}|` over its edges), so that a support spans about
+        c node rows each way on stretched cells; box windows are products of
+        splines of :math:`|x_d - x_{Id}| / a_{Id}`, spherical windows use the
+        scaled distance (an axis-aligned ellipse).  The same radii as
+        isotropic on uniform square grids; on triangles split from a grid the
+        radii are the steps, not the diagonal; on rotated cells the edges'
+        projections.  A :class:`SupportOverlapWarning` says when the supports
+        make the stiffness nearly singular (README, "Scale").
 
     Raises
     ------
@@ -141,9 +161,10 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
 
     def __init__(self, mesh, elem, elements=None, *, order=1, support=None,
                  kernel="cubic", integration=None, intorder=None,
-                 boundary="fe", segment_points=2):
+                 boundary="fe", segment_points=2, support_shape="isotropic"):
         scalar = check_mesh_element(mesh, elem)
         support = normalized_support(order, support)
+        check_support_shape(support_shape)
         parse_kernel(kernel)  # validates
         if integration is None:  # LBI, unless a Gauss order is asked for
             integration = "gauss" if intorder is not None else "lbi"
@@ -153,19 +174,27 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         self.integration, self.intorder = integration, intorder
         segment_rule(segment_points)  # validates
         self.segment_points = int(segment_points)
-        self._zone = zone = Zone(mesh, scalar, tind, boundary, support, self.mapping)
+        self._zone = zone = Zone(mesh, scalar, tind, boundary, support, self.mapping,
+                                 support_shape=support_shape)
         for message, category in zone.order_warnings(int(order)):
             warnings.warn(message, category, stacklevel=2)
         self._shape = shape = CoupledShapeFunctions(zone, order, kernel)
-        pts = integration_points(zone, integration, rule=(self.X, self.W), intorder=intorder,
-                                 segment_points=self.segment_points)
-        self.X, self.W = pts.X, pts.W
-        if pts.smoothing is None:
-            table = shape.evaluate(pts.x, pts.cells, pts.local)
+        if integration in CELLWISE and len(zone.tind):  # in blocks of cells
+            self.X, self.W, layout = build_layout(
+                zone, shape, integration, rule=(self.X, self.W), intorder=intorder,
+                segment_points=self.segment_points)
         else:
-            table = shape.smoothed(pts.x, pts.cells, pts.local, pts.smoothing, pts.dx.ravel())
-        x = pts.x.T.reshape((mesh.dim(),) + pts.dx.shape)  # scikit-fem's (dim, ncells, nq)
-        self._attach(CellLayout.from_points(x, pts.dx, pts.cells, *table))
+            pts = integration_points(zone, integration, rule=(self.X, self.W),
+                                     intorder=intorder, segment_points=self.segment_points)
+            self.X, self.W = pts.X, pts.W
+            if pts.smoothing is None:
+                table = shape.evaluate(pts.x, pts.cells, pts.local)
+            else:
+                table = shape.smoothed(pts.x, pts.cells, pts.local, pts.smoothing,
+                                       pts.dx.ravel())
+            x = pts.x.T.reshape((mesh.dim(),) + pts.dx.shape)  # (dim, ncells, nq)
+            layout = CellLayout.from_points(x, pts.dx, pts.cells, *table)
+        self._attach(layout)
         self._nodal = NodalTransform(shape, self.dofs.nodal_dofs, self.N)
         logger.info("MeshfreeBasis: %d particles, %d FE nodes, %d cells, "
                     "%d local functions per cell.", len(self.particles),
@@ -183,8 +212,13 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
     tind = property(lambda self: self._zone.tind, doc="Elements of the zone.")
     particles = property(lambda self: self._zone.particles, doc="Particle nodes.")
     fe_nodes = property(lambda self: self._zone.fe_nodes, doc="FE nodes of the zone.")
-    h = property(lambda self: self._zone.h, doc="Nodal spacing of every particle.")
-    a = property(lambda self: self._zone.a, doc="Support radius of every particle.")
+    h = property(lambda self: self._zone.h, doc="Nodal spacing of every particle, "
+                 "(nparticles,), or per axis (nparticles, dim) with "
+                 "support_shape='directional'.")
+    a = property(lambda self: self._zone.a, doc="Support radius of every particle "
+                 "(per axis with support_shape='directional').")
+    support_shape = property(lambda self: self._zone.support_shape,
+                             doc="``'isotropic'`` or ``'directional'``.")
     support = property(lambda self: self._zone.support, doc="Normalized support c.")
     boundary = property(lambda self: self._zone.boundary, doc="``'fe'`` or ``'interface'``.")
     order = property(lambda self: self._shape.order, doc="Reproducing order n.")
@@ -207,7 +241,8 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         return type(self)(self.mesh, elem, elements=self.tind, order=self.order,
                           support=self.support, kernel=self.kernel,
                           integration=self.integration, intorder=self.intorder,
-                          boundary=self.boundary, segment_points=self.segment_points)
+                          boundary=self.boundary, segment_points=self.segment_points,
+                          support_shape=self.support_shape)
 
     def project(self, interp, elements=None, dtype=None):
         """L2 projection onto the basis (coefficients, zero off the zone)."""

@@ -16,6 +16,7 @@
 """
 import numbers
 
+import numba
 import numpy as np
 from skfem import (
     ElementHex1,
@@ -190,6 +191,37 @@ def _reference_gradients(elem, X, nloc):
                                      X.shape) for k in range(nloc)])
 
 
+@numba.njit(cache=True, nogil=True)
+def _jacobian_dets(p, t, G, diam):
+    """Jacobian determinants ``(ne, nref)`` of cells ``t`` (nv, ne) at the
+    reference points of the gradients ``G`` (nv, dim, nref), in coordinates
+    relative to vertex 0 scaled by the cell's diameter (0 for zero diameter)."""
+    dim = p.shape[0]
+    nv, ne = t.shape
+    nref = G.shape[2]
+    det = np.zeros((ne, nref))
+    J = np.empty((3, 3))
+    for e in range(ne):
+        if diam[e] <= 0.0:
+            continue
+        for k in range(nref):
+            for i in range(dim):
+                for j in range(dim):
+                    acc = 0.0
+                    for v in range(nv):
+                        acc += (p[i, t[v, e]] - p[i, t[0, e]]) / diam[e] * G[v, j, k]
+                    J[i, j] = acc
+            if dim == 1:
+                det[e, k] = J[0, 0]
+            elif dim == 2:
+                det[e, k] = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+            else:
+                det[e, k] = (J[0, 0] * (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1])
+                             - J[0, 1] * (J[1, 0] * J[2, 2] - J[1, 2] * J[2, 0])
+                             + J[0, 2] * (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]))
+    return det
+
+
 def check_zone_mesh(mesh, elem, tind):
     """Refuse zone meshes that would give wrong shape functions silently.
 
@@ -205,7 +237,9 @@ def check_zone_mesh(mesh, elem, tind):
     if len(tind) == 0:
         return
     dim = mesh.dim()
-    nodes = np.unique(mesh.t[:, tind])
+    present = np.zeros(mesh.nvertices, dtype=bool)
+    present[mesh.t[:, tind]] = True
+    nodes = np.flatnonzero(present)  # the zone's nodes, ascending
     p = mesh.p
     bad = ~np.all(np.isfinite(p[:, nodes]), axis=0)
     if bad.any():
@@ -227,11 +261,8 @@ def check_zone_mesh(mesh, elem, tind):
     else:
         Xr = np.hstack([ref, np.full((dim, 1), 0.5)])
     G = _reference_gradients(elem, Xr, nloc)  # (nloc, dim, nref)
-    safe = np.where(diam > 0, diam, 1.0)
-    q = (pv - pv[:, :1]) / safe  # (dim, nv, ne)
-    J = np.einsum("ive,vjk->ijek", q, G)  # (dim, dim, ne, nref)
-    det = np.linalg.det(np.moveaxis(J, (0, 1), (-2, -1)))  # (ne, nref)
-    det[diam == 0] = 0.0
+    det = _jacobian_dets(np.ascontiguousarray(p, dtype=np.float64),
+                         np.ascontiguousarray(mesh.t[:, tind]), np.ascontiguousarray(G), diam)
     big = np.abs(det).max(axis=1)
     what = _MEASURE[dim]
     zero = big <= DEGENERATE_TOL
@@ -268,7 +299,8 @@ def _check_coincident(mesh, nodes, tind):
     length = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
     scale = np.median(length) if len(length) else 0.0
     if scale > 0:
-        pairs = cKDTree(x).query_pairs(COINCIDENT_TOL * scale, output_type="ndarray")
+        tree = cKDTree(x, balanced_tree=False, compact_nodes=False)  # faster to build
+        pairs = tree.query_pairs(COINCIDENT_TOL * scale, output_type="ndarray")
     else:
         pairs = np.zeros((0, 2), dtype=np.int64)
     zero_edge = np.flatnonzero(length == 0)

@@ -9,6 +9,14 @@ the coordinates in one of two ways:
   :math:`w = \prod_k \phi(|x_k - x_{Ik}| / a_I)`;
 - *spherical* support: :math:`w = \phi(\|\mathbf{x} - \mathbf{x}_I\| / a_I)`.
 
+With per-direction (directional) supports :math:`a_{I,k}` (``support_shape=
+"directional"`` of :class:`~skfem_meshfree.zones.Zone`) the box window is
+:math:`\prod_k \phi(|x_k - x_{Ik}| / a_{I,k})` and the spherical one
+:math:`\phi(z)` of the scaled distance
+:math:`z = (\sum_k ((x_k - x_{Ik}) / a_{I,k})^2)^{1/2}` (an axis-aligned
+ellipse or ellipsoid).  The compiled functions take the radii as an array of
+length 1 (one radius, isotropic) or ``dim`` (one per coordinate).
+
 The cubic B-spline follows the RKPM2D convention, :math:`\phi(0) = 2/3`:
 
 .. math::
@@ -93,9 +101,26 @@ def spline(z, kind):
 def window_and_gradient(dx, a, kind, spherical, grad):
     """Window value ``w`` and its gradient ``grad`` (filled in place).
 
-    ``dx = x - x_I`` (length dim), ``a`` the particle's support radius.
+    ``dx = x - x_I`` (length dim), ``a`` the particle's support radii: an
+    array of length 1 (isotropic) or dim (one radius per coordinate).
     Returns ``w``.
     """
+    if a.shape[0] == 1:
+        return _iso_window_and_gradient(dx, a[0], kind, spherical, grad)
+    return _directional_window_and_gradient(dx, a, kind, spherical, grad)
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def window_value(dx, a, kind, spherical):
+    """Window value only (no gradient), as :func:`window_and_gradient`."""
+    if a.shape[0] == 1:
+        return _iso_window_value(dx, a[0], kind, spherical)
+    return _directional_window_value(dx, a, kind, spherical)
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _iso_window_and_gradient(dx, a, kind, spherical, grad):
+    """:func:`window_and_gradient` with one radius ``a`` (a number)."""
     dim = dx.shape[0]
     if spherical:
         r = 0.0
@@ -123,8 +148,8 @@ def window_and_gradient(dx, a, kind, spherical, grad):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
-def window_value(dx, a, kind, spherical):
-    """Window value only (no gradient), as :func:`window_and_gradient`."""
+def _iso_window_value(dx, a, kind, spherical):
+    """:func:`window_value` with one radius ``a`` (a number)."""
     dim = dx.shape[0]
     if spherical:
         r = 0.0
@@ -137,7 +162,52 @@ def window_value(dx, a, kind, spherical):
     return w
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _directional_window_and_gradient(dx, a, kind, spherical, grad):
+    """:func:`window_and_gradient` with one radius per coordinate, ``a[k]``."""
+    dim = dx.shape[0]
+    if spherical:  # the scaled distance z = |(dx_k / a_k)_k|
+        z = 0.0
+        for k in range(dim):
+            t = dx[k] / a[k]
+            z += t * t
+        z = np.sqrt(z)
+        w, dw = spline(z, kind)
+        for k in range(dim):  # dz/dx_k = dx_k / (a_k^2 z)
+            grad[k] = dw * dx[k] / (z * a[k] * a[k]) if z > 0.0 else 0.0
+        return w
+    w = 1.0
+    for k in range(dim):
+        grad[k] = 1.0
+    for k in range(dim):
+        wk, dwk = spline(abs(dx[k]) / a[k], kind)
+        sgn = 1.0 if dx[k] >= 0.0 else -1.0
+        for j in range(dim):
+            if j == k:
+                grad[j] *= dwk * sgn / a[k]
+            else:
+                grad[j] *= wk
+        w *= wk
+    return w
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _directional_window_value(dx, a, kind, spherical):
+    """:func:`window_value` with one radius per coordinate, ``a[k]``."""
+    dim = dx.shape[0]
+    if spherical:
+        z = 0.0
+        for k in range(dim):
+            t = dx[k] / a[k]
+            z += t * t
+        return spline(np.sqrt(z), kind)[0]
+    w = 1.0
+    for k in range(dim):
+        w *= spline(abs(dx[k]) / a[k], kind)[0]
+    return w
+
+
+@numba.njit(cache=True, nogil=True)
 def _window_many(dx, a, kind, spherical, w, dw):
     g = np.empty(dx.shape[1])
     for i in range(dx.shape[0]):
@@ -155,7 +225,8 @@ def window(dx, kernel="cubic", a=1.0, gradient=False):
     kernel : str
         Kernel name, see :data:`KERNELS`.
     a : float or ndarray
-        Support radius (per offset if an array).
+        Support radius: a number, one per offset ``(npoints,)``, or one per
+        offset and coordinate ``(npoints, dim)`` (directional supports).
     gradient : bool
         Also return the gradient, shape ``(npoints, dim)``.
     """
@@ -163,7 +234,11 @@ def window(dx, kernel="cubic", a=1.0, gradient=False):
     dx = np.asarray(dx, dtype=np.float64)
     if dx.ndim == 1:
         dx = dx[:, None]
-    a = np.broadcast_to(np.asarray(a, dtype=np.float64), dx.shape[:1]).copy()
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 2:
+        a = np.broadcast_to(a, dx.shape).copy()
+    else:
+        a = np.broadcast_to(a, dx.shape[:1]).reshape(-1, 1).copy()
     w = np.empty(dx.shape[0])
     dw = np.empty(dx.shape)
     _window_many(np.ascontiguousarray(dx), a, kind, spherical, w, dw)

@@ -39,8 +39,8 @@ from skfem.element import DiscreteField
 from .tables import PointTable
 
 
-@numba.njit(cache=True)
-def _cell_unions(ptr, nodes, ncells, nq, slot, counts):
+@numba.njit(cache=True, nogil=True)
+def cell_unions(ptr, nodes, ncells, nq, slot, counts):
     """Local slot of every entry; ``counts[e]`` = functions of cell e.
 
     Slots number a cell's distinct nodes in ascending order (insertion sort:
@@ -78,8 +78,11 @@ def _cell_unions(ptr, nodes, ncells, nq, slot, counts):
             slot[p] = lo
 
 
-@numba.njit(cache=True)
-def _fill(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G):
+@numba.njit(cache=True, nogil=True)
+def fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G):
+    """Write the CSR-by-point entries of ``ncells`` cells into their local
+    slots (``slot``, from :func:`cell_unions`) of ``loc_nodes``, ``V``, ``G``
+    (which may be views of larger layouts); padding is left untouched."""
     dim = grad.shape[1]
     for e in range(ncells):
         for q in range(nq):
@@ -90,14 +93,18 @@ def _fill(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G):
                 V[k, e, q] = val[p]
                 for d in range(dim):
                     G[k, d, e, q] = grad[p, d]
-        # padding: any valid node of the cell, zero function
-        first = loc_nodes[0, e]
-        for k in range(loc_nodes.shape[0]):
-            if loc_nodes[k, e] < 0:
-                loc_nodes[k, e] = first
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
+def pad_local_nodes(loc_nodes, counts):
+    """Padding local functions (``k >= counts[e]``, zero functions) repeat the
+    cell's first node."""
+    for e in range(loc_nodes.shape[1]):
+        for k in range(counts[e], loc_nodes.shape[0]):
+            loc_nodes[k, e] = loc_nodes[0, e]
+
+
+@numba.njit(cache=True, nogil=True)
 def merge_by_point(pptr, pnodes, pval, pgrad, fptr, fnodes, fval, fgrad):
     """Concatenate two CSR-by-point tables (particles, then FE nodes)."""
     npts = len(pptr) - 1
@@ -150,12 +157,13 @@ def cell_layout(ptr, nodes, val, grad, ncells, nq):
     dim = grad.shape[1]
     slot = np.empty(len(nodes), dtype=np.int64)
     counts = np.zeros(ncells, dtype=np.int64)
-    _cell_unions(ptr, nodes, ncells, nq, slot, counts)
+    cell_unions(ptr, nodes, ncells, nq, slot, counts)
     nbfun = max(int(counts.max(initial=0)), 1)
-    loc_nodes = np.full((nbfun, ncells), -1, dtype=np.int64)
+    loc_nodes = np.zeros((nbfun, ncells), dtype=np.int64)
     V = np.zeros((nbfun, ncells, nq))
     G = np.zeros((nbfun, dim, ncells, nq))
-    _fill(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G)
+    fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc_nodes, V, G)
+    pad_local_nodes(loc_nodes, counts)
     return loc_nodes, V, G, counts
 
 

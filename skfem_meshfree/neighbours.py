@@ -4,6 +4,8 @@ Kernels are Lagrangian: supports and neighbour lists are built once, in the
 reference configuration, with :class:`scipy.spatial.cKDTree`.
 """
 import os
+import threading
+import weakref
 
 import numba
 import numpy as np
@@ -79,15 +81,111 @@ def nodal_spacing(mesh, nodes=None):
     return h if nodes is None else h[nodes]
 
 
+def nodal_extent(mesh, nodes=None):
+    r"""Per-direction nodal spacing :math:`h_{I,d}`: the largest extent
+    :math:`|x_{J,d} - x_{I,d}|` along axis d of the mesh edges IJ at node I.
+
+    The lengths that directional supports multiply,
+    :math:`a_{I,d} = c\,h_{I,d}` (``support_shape="directional"``).  On a
+    grid of ``hx`` by ``hy`` cells (quadrilaterals, or triangles made by
+    splitting them: the diagonals add nothing) it is ``(hx, hy)`` at every
+    node, so a support spans ``c`` node rows in each direction whatever the
+    aspect ratio.  It never exceeds :func:`nodal_spacing`; on cells rotated
+    against the axes it is the edges' projections (on a uniform grid rotated by
+    45 degrees :math:`h/\sqrt 2` per axis, the spacing of the node rows along
+    each axis), so the axis-aligned windows follow stretched cells only as far
+    as they are aligned with the axes.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+    nodes : ndarray, optional
+        Node indices; all nodes if omitted.
+
+    Returns
+    -------
+    ndarray, (nnodes, dim)
+    """
+    e = mesh_edges(mesh)
+    ext = np.abs(mesh.p[:, e[0]] - mesh.p[:, e[1]]).T  # (nedges, dim)
+    h = np.zeros((mesh.nvertices, mesh.dim()))
+    np.maximum.at(h, e[0], ext)
+    np.maximum.at(h, e[1], ext)
+    return h if nodes is None else h[nodes]
+
+
 def _support_groups(ap, ratio=1.5):
-    """Particles in groups whose support radii differ by at most ``ratio``."""
+    """Particles in groups whose support radii differ by at most ``ratio``
+    (per direction for radii of shape ``(npart, dim)``)."""
+    if ap.ndim == 2:  # split by the first radius, each part by the next, ...
+        groups = [np.arange(len(ap))]
+        for d in range(ap.shape[1]):
+            groups = [g[sub] for g in groups for sub in _support_groups(ap[g, d], ratio)]
+        return groups
     order = np.argsort(ap, kind="stable")
+    sorted_ap = ap[order]
     groups, start = [], 0
-    for k in range(1, len(order) + 1):
-        if k == len(order) or ap[order[k]] > ratio * ap[order[start]]:
-            groups.append(order[start:k])
-            start = k
+    while start < len(order):  # a group: up to ratio times its smallest radius
+        end = int(np.searchsorted(sorted_ap, ratio * sorted_ap[start], side="right"))
+        groups.append(order[start:end])
+        start = end
     return groups
+
+
+#: The groups and trees of the last few particle sets searched (see
+#: :func:`_group_trees`), most recent last.
+_TREES = []
+_TREES_LOCK = threading.Lock()
+_TREES_KEPT = 4
+
+
+def _group_trees(xp, ap):
+    """Groups of similar support (:func:`_support_groups`) with, for each, the
+    largest radii ``R`` (per coordinate for ``(npart, dim)`` radii, else None),
+    the tree of its particles (in coordinates divided by ``R`` where per
+    coordinate) and their bounding box grown by the radii.
+
+    Built once for given arrays ``xp`` and ``ap`` (by identity, weakly: they
+    must not be changed in place afterwards) and kept for the last
+    ``_TREES_KEPT`` of them: a basis built in blocks of cells searches the same
+    particles once per block (:func:`release_trees` drops them).
+    """
+    with _TREES_LOCK:
+        _TREES[:] = [e for e in _TREES if e[0]() is not None and e[1]() is not None]
+        for entry in _TREES:
+            if entry[0]() is xp and entry[1]() is ap:
+                return entry[2]
+        groups = []
+        for grp in _support_groups(ap):
+            xg, ag = xp[grp], ap[grp]
+            R = ag.max(axis=0) if ap.ndim == 2 else None
+            tree = cKDTree(xg / R) if R is not None else cKDTree(xg)
+            box = ((xg - ag).min(axis=0), (xg + ag).max(axis=0)) if R is not None else None
+            groups.append((grp, R, tree, box))
+        try:
+            _TREES.append((weakref.ref(xp), weakref.ref(ap), groups))
+        except TypeError:  # not weakly referable (not an ndarray): not cached
+            return groups
+        del _TREES[:-_TREES_KEPT]
+        return groups
+
+
+def release_trees(xp=None):
+    """Drop the cached search trees of particles ``xp`` (all if None)."""
+    with _TREES_LOCK:
+        _TREES[:] = [e for e in _TREES if xp is not None and e[0]() is not xp]
+
+
+def _radii(ap, npart, dim):
+    """Support radii ``(npart,)`` (isotropic) or ``(npart, dim)`` (one per
+    coordinate), checked; a one-column table is isotropic."""
+    ap = np.asarray(ap, dtype=np.float64)
+    if ap.ndim == 2 and ap.shape[1] == 1:
+        ap = ap[:, 0]
+    if ap.shape not in ((npart,), (npart, dim)):
+        raise ValueError(f"support radii of shape {ap.shape}: expected ({npart},) or "
+                         f"({npart}, {dim}).")
+    return ap
 
 
 def find_neighbours(x, xp, ap, spherical=False):
@@ -96,10 +194,14 @@ def find_neighbours(x, xp, ap, spherical=False):
     A particle is a neighbour of ``x`` if ``|x - x_I| < a_I (1 - EDGE_TOL)``
     in the max norm (box support) or the Euclidean norm (spherical support);
     the window is zero on and beyond the support's edge and below 1e-26
-    within ``EDGE_TOL`` of it, so such particles are left out.
+    within ``EDGE_TOL`` of it, so such particles are left out.  With radii
+    per coordinate the norms are those of :math:`((x_d - x_{Id}) / a_{I,d})_d`
+    against ``1 - EDGE_TOL``.
     Particles are searched in groups of similar support radius (within a
-    factor 1.5), each with :meth:`scipy.spatial.cKDTree.sparse_distance_matrix`
-    at the group's largest radius, so graded meshes cost little extra.
+    factor 1.5, per coordinate for per-coordinate radii), each with
+    :meth:`scipy.spatial.cKDTree.sparse_distance_matrix` at the group's largest
+    radius (in coordinates divided by the group's largest radii, per
+    coordinate), so graded meshes and stretched cells cost little extra.
 
     Parameters
     ----------
@@ -107,8 +209,8 @@ def find_neighbours(x, xp, ap, spherical=False):
         Points.
     xp : ndarray, (npart, dim)
         Particle coordinates.
-    ap : ndarray, (npart,)
-        Support radii.
+    ap : ndarray, (npart,) or (npart, dim)
+        Support radii, one per particle or one per particle and coordinate.
     spherical : bool
         Spherical (Euclidean) instead of box support.
 
@@ -123,35 +225,117 @@ def find_neighbours(x, xp, ap, spherical=False):
     npart = len(xp)
     if npart == 0 or npts == 0:
         return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    ap = _radii(ap, npart, x.shape[1])
     return _grouped_pairs(x, xp, ap, spherical, 1.0 - EDGE_TOL, 0.0)
 
 
 def _grouped_pairs(y, xp, ap, spherical, shrink, reach):
     """CSR by row of the pairs (row i of ``y``, particle I) with
     ``|y_i - x_I| < ap[I] * shrink + reach[i]``, particles ascending per row;
-    searched with one tree per group of similar support (:func:`_support_groups`)."""
+    searched with one tree per group of similar support (:func:`_support_groups`).
+    Radii per coordinate (``ap`` of shape ``(npart, dim)``): :func:`_directional_pairs`."""
+    if ap.ndim == 2:
+        return _directional_pairs(y, xp, ap, spherical, shrink, reach)
     npart = len(xp)
     reach = np.broadcast_to(np.asarray(reach, dtype=np.float64), (len(y),))
     p = 2 if spherical else np.inf
     tree = cKDTree(y)
     keys = []
-    for grp in _support_groups(ap):
-        sub = cKDTree(xp[grp])
+    for grp, _, sub, _ in _group_trees(xp, ap):
         S = tree.sparse_distance_matrix(sub, float(ap[grp].max() + reach.max()), p=p,
                                         output_type="ndarray")
         part = grp[S["j"]]
         keep = S["v"] < ap[part] * shrink + reach[S["i"]]
         keys.append(S["i"][keep].astype(np.int64) * npart + part[keep])
-    key = np.sort(np.concatenate(keys))
+    return _csr_from_keys(keys, len(y), npart)
+
+
+def _csr_from_keys(keys, nrows, npart):
+    """CSR by row of the pairs ``row * npart + particle``, particles ascending."""
+    key = np.sort(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
     row, part = np.divmod(key, npart)
-    ptr = np.zeros(len(y) + 1, dtype=np.int64)
-    np.cumsum(np.bincount(row, minlength=len(y)), out=ptr[1:])
+    ptr = np.zeros(nrows + 1, dtype=np.int64)
+    np.cumsum(np.bincount(row, minlength=nrows), out=ptr[1:])
     return ptr, part
 
 
-@numba.njit(cache=True)
+def _scaled_query_radius(rs, spherical):
+    """Query radius, in coordinates divided by a group's largest radii, that
+    holds every pair a row with scaled reach ``rs`` (nrows, dim) may keep."""
+    if rs.size == 0:
+        return 1.0
+    r = np.sqrt((rs * rs).sum(axis=1)).max() if spherical else rs.max()
+    return (1.0 + float(r)) * (1.0 + 1e-9)  # + round-off of the scaled coordinates
+
+
+def _group_rows(y, reach, box):
+    """Rows of ``y`` whose box (half-widths ``reach``) may meet the box ``(lo,
+    hi)`` of a group's supports: a cheap bounding-box cut."""
+    lo, hi = box
+    pad = 1e-9 * (hi - lo)
+    return np.flatnonzero(np.all((y + reach >= lo - pad) & (y - reach <= hi + pad), axis=1))
+
+
+def _directional_pairs(y, xp, ap, spherical, shrink, reach):
+    """:func:`_grouped_pairs` for radii per coordinate, ``ap`` (npart, dim), and
+    reach per row and coordinate (half-widths of the rows' boxes, 0 for points).
+
+    A pair is kept if ``|y_d - x_Id| < a_Id shrink + reach_d`` along every d
+    (box) or ``sum_d (max(|y_d - x_Id| - reach_d, 0) / a_Id)^2 < shrink^2``
+    (spherical: the scaled distance; for points exactly :func:`_inside`).  Each
+    group of similar radii is searched in coordinates divided by its largest
+    radii, so a stretched support does not fetch the aspect ratio times too many
+    candidates.
+    """
+    npart, dim = ap.shape
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    xp = np.ascontiguousarray(xp, dtype=np.float64)
+    ap = np.ascontiguousarray(ap)
+    reach = np.ascontiguousarray(np.broadcast_to(np.asarray(reach, dtype=np.float64),
+                                                 (len(y), dim)))
+    p = 2 if spherical else np.inf
+    keys = []
+    for grp, R, sub, box in _group_trees(xp, ap):
+        rows = _group_rows(y, reach, box)
+        if len(rows) == 0:
+            continue
+        radius = _scaled_query_radius(reach[rows] / R, spherical)
+        S = cKDTree(y[rows] / R).sparse_distance_matrix(sub, radius, p=p,
+                                                        output_type="ndarray")
+        i = rows[S["i"]].astype(np.int64)
+        part = grp[S["j"]].astype(np.int64)
+        keep = _keep_pairs(y, xp, ap, reach, i, part, float(shrink), bool(spherical))
+        keys.append(i[keep] * npart + part[keep])
+    return _csr_from_keys(keys, len(y), npart)
+
+
+@numba.njit(cache=True, nogil=True)
+def _keep_pairs(y, xp, ap, reach, rows, part, shrink, spherical):
+    """The pairs (rows[k], part[k]) that :func:`_directional_pairs` keeps."""
+    dim = y.shape[1]
+    keep = np.empty(len(rows), dtype=np.bool_)
+    for k in range(len(rows)):
+        i, I = rows[k], part[k]
+        ok = True
+        if spherical:
+            r = 0.0
+            for d in range(dim):
+                t = max(abs(y[i, d] - xp[I, d]) - reach[i, d], 0.0) / ap[I, d]
+                r += t * t
+            ok = r < shrink * shrink
+        else:
+            for d in range(dim):
+                if not abs(y[i, d] - xp[I, d]) < ap[I, d] * shrink + reach[i, d]:
+                    ok = False
+                    break
+        keep[k] = ok
+    return keep
+
+
+@numba.njit(cache=True, nogil=True)
 def _filter_candidates(x, cell_slot, cptr, cand, xp, ap, spherical):
-    """Per point, the candidates of its cell that truly see it (CSR by point)."""
+    """Per point, the candidates of its cell that truly see it (CSR by point);
+    ``ap`` is ``(npart, 1)`` (isotropic) or ``(npart, dim)``."""
     npts, dim = x.shape
     ptr = np.zeros(npts + 1, dtype=np.int64)
     for g in range(npts):
@@ -176,13 +360,27 @@ def _filter_candidates(x, cell_slot, cptr, cand, xp, ap, spherical):
 
 @numba.njit(cache=True, inline="always")
 def _inside(x, y, a, spherical):
-    if spherical:
+    """Whether ``x`` lies inside the support of radii ``a`` (length 1: one
+    radius, or dim) around ``y``, shrunk by ``EDGE_TOL``."""
+    if a.shape[0] == 1:
+        a0 = a[0]
+        if spherical:
+            r = 0.0
+            for d in range(x.shape[0]):
+                r += (x[d] - y[d]) ** 2
+            return r < (a0 * (1.0 - EDGE_TOL)) ** 2
+        for d in range(x.shape[0]):
+            if abs(x[d] - y[d]) >= a0 * (1.0 - EDGE_TOL):
+                return False
+        return True
+    if spherical:  # the scaled distance, as _directional_pairs
         r = 0.0
         for d in range(x.shape[0]):
-            r += (x[d] - y[d]) ** 2
-        return r < (a * (1.0 - EDGE_TOL)) ** 2
+            t = abs(x[d] - y[d]) / a[d]
+            r += t * t
+        return r < (1.0 - EDGE_TOL) * (1.0 - EDGE_TOL)
     for d in range(x.shape[0]):
-        if abs(x[d] - y[d]) >= a * (1.0 - EDGE_TOL):
+        if abs(x[d] - y[d]) >= a[d] * (1.0 - EDGE_TOL):
             return False
     return True
 
@@ -194,14 +392,17 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     cell's bounding box, by :meth:`cKDTree.sparse_distance_matrix` between
     cell centres and particles, in groups of similar support), then filtered
     point by point in numba: about ten times fewer tree pairs than a search
-    per point.  Same result and ordering as :func:`find_neighbours`.
+    per point.  Same result and ordering as :func:`find_neighbours`; ``ap``
+    as there, ``(npart,)`` or ``(npart, dim)``.
     """
     npts = x.shape[0]
     npart = len(xp)
     if npart == 0 or npts == 0:
         return np.zeros(npts + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    ucells, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical)
-    ncand, npairs, nbytes = _estimate(npts, cell_slot, centre, reach, xp, ap, spherical)
+    ap = _radii(ap, npart, x.shape[1])
+    ucells, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical, ap.ndim == 2)
+    ncand, npairs, nbytes = _estimate(npts, cell_slot, centre, reach, xp, ap, spherical,
+                                      sample=256)
     limit = memory_limit()
     if nbytes > limit:
         raise SupportTooLargeError(
@@ -214,12 +415,13 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     return _filter_candidates(np.ascontiguousarray(x, dtype=np.float64),
                               cell_slot.astype(np.int64).ravel(), cptr, cand,
                               np.ascontiguousarray(xp, dtype=np.float64),
-                              np.ascontiguousarray(ap, dtype=np.float64), bool(spherical))
+                              np.ascontiguousarray(ap.reshape(npart, -1)), bool(spherical))
 
 
-def _cell_boxes(mesh, cells, spherical):
+def _cell_boxes(mesh, cells, spherical, directional=False):
     """Distinct cells, the slot of each point's cell, their bounding-box
-    centres (dim, nc) and reach (half diagonal or half width)."""
+    centres (dim, nc) and reach (half diagonal or half width; with
+    ``directional`` the half widths per coordinate, (nc, dim))."""
     present = np.zeros(mesh.nelements, dtype=bool)  # distinct cells without sorting
     present[cells] = True
     ucells = np.flatnonzero(present)
@@ -228,22 +430,31 @@ def _cell_boxes(mesh, cells, spherical):
     lo, hi = pv.min(axis=1), pv.max(axis=1)
     centre = 0.5 * (lo + hi)
     half = (0.5 * (hi - lo)).T  # (nc, dim)
+    if directional:
+        return ucells, cell_slot, centre, half
     reach = np.linalg.norm(half, axis=1) if spherical else half.max(axis=1)
     return ucells, cell_slot, centre, reach
 
 
-def _estimate(npts, cell_slot, centre, reach, xp, ap, spherical, sample=1000):
+def _estimate(npts, cell_slot, centre, reach, xp, ap, spherical, sample=1000, shrink=1.0):
     """Estimated candidate pairs, point-particle pairs and bytes of
     :func:`find_neighbours_in_cells`, from ball counts around at most
-    ``sample`` cells (an upper bound: each group counts at its largest radius)."""
+    ``sample`` cells (an upper bound: each group counts at its largest radius;
+    ``shrink`` < 1 leaves out the particles exactly on the cells' reach,
+    whose windows are zero there)."""
     nc, dim = centre.shape[1], centre.shape[0]
     w = np.bincount(cell_slot, minlength=nc).astype(np.float64)  # points per cell
     idx = np.unique(np.linspace(0, nc - 1, min(nc, sample)).astype(np.int64))
     p = 2 if spherical else np.inf
     counts = np.zeros(len(idx))
-    for grp in _support_groups(ap):
-        sub = cKDTree(xp[grp])
-        counts += sub.query_ball_point(centre[:, idx].T, float(ap[grp].max() + reach.max()),
+    for grp, R, sub, _ in _group_trees(xp, ap):
+        if R is not None:  # in coordinates divided by the group's radii
+            counts += sub.query_ball_point(centre[:, idx].T / R,
+                                           shrink * _scaled_query_radius(reach / R, spherical),
+                                           p=p, return_length=True)
+            continue
+        counts += sub.query_ball_point(centre[:, idx].T,
+                                       shrink * float(ap[grp].max() + reach.max()),
                                        p=p, return_length=True)
     ncand = counts.mean() * nc
     ws = w[idx].sum()
@@ -257,5 +468,19 @@ def estimate_neighbour_memory(x, cells, mesh, xp, ap, spherical=False):
     on its pairs) for these arguments, without searching."""
     if len(xp) == 0 or len(x) == 0:
         return 0.0
-    _, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical)
+    ap = _radii(ap, len(xp), x.shape[1])
+    _, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical, ap.ndim == 2)
     return _estimate(len(x), cell_slot, centre, reach, xp, ap, spherical)[2]
+
+
+def estimate_kept_pairs(ncells, points_per_cell, cells, mesh, xp, ap, spherical=False):
+    """Estimated (point, local function) pairs of the cell layout that a basis
+    keeps for ``points_per_cell`` points in each of ``cells``: points times
+    the particles that can reach each cell (sampled, those exactly on the
+    reach left out), an upper bound of a cell's local functions."""
+    if len(xp) == 0 or ncells == 0:
+        return 0.0
+    ap = _radii(ap, len(xp), mesh.dim())
+    _, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical, ap.ndim == 2)
+    return _estimate(int(ncells), cell_slot, centre, reach, xp, ap, spherical,
+                     shrink=1.0 - EDGE_TOL)[1] * points_per_cell

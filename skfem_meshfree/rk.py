@@ -90,7 +90,8 @@ def _monomial_values(s, exps, H):
 
 @numba.njit(cache=True, fastmath=FASTMATH)
 def _monomials(s, exps, inv_scale, H, dH):
-    """H_k(s) = prod_d s_d^e_kd and dH_k/dx_d = (dH_k/ds_d) / scale."""
+    """H_k(s) = prod_d s_d^e_kd and dH_k/dx_d = (dH_k/ds_d) / scale_d
+    (``inv_scale[d] = 1 / scale_d``)."""
     m, dim = exps.shape
     _monomial_values(s, exps, H)
     for k in range(m):
@@ -99,14 +100,14 @@ def _monomials(s, exps, inv_scale, H, dH):
             if e == 0:
                 dH[d, k] = 0.0
                 continue
-            g = e * _ipow(s[d], e - 1) * inv_scale
+            g = e * _ipow(s[d], e - 1) * inv_scale[d]
             for dd in range(dim):
                 if dd != d:
                     g *= _ipow(s[dd], exps[k, dd])
             dH[d, k] = g
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _max_row_length(ptr):
     """Longest row of a CSR pointer array (0 when empty)."""
     maxn = 0
@@ -116,7 +117,7 @@ def _max_row_length(ptr):
     return maxn
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _pivoted_cholesky(M, L, piv, tol):
     """Pivoted Cholesky of a PSD matrix, ``M[piv][:, piv] = L L^T`` on its rank.
 
@@ -161,7 +162,7 @@ def _pivoted_cholesky(M, L, piv, tol):
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _solve_basic(L, piv, r, b, c, tmp):
     """Basic solution of M c = b on the pivoted rank-r factor (others zero)."""
     m = b.shape[0]
@@ -207,7 +208,7 @@ def solve_moment_system(M, b, tol=PIVOT_TOL):
     return c, r, float(np.max(np.abs(M @ c - b), initial=0.0))
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                     exps, kind, spherical, need_grad, tol,
                     psi, dpsi, rank, resid):
@@ -224,9 +225,14 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
     Both exist because this kernel is the general one (any dimension, order,
     window, gradients) and the unrolled one is about 2.5x faster than it on the
     value-only points that dominate the smoothed schemes (SCNI, LBI).
+
+    ``scale`` is ``(npts, 1)`` (one monomial scale per point) or ``(npts, dim)``
+    (one per coordinate), ``ap`` ``(npart, 1)`` or ``(npart, dim)`` likewise.
     """
     npts, dim = x.shape
     m = exps.shape[0]
+    ns = scale.shape[1]
+    inv = np.empty(dim)
     maxn = _max_row_length(ptr)
     Wv = np.empty(maxn)
     GW = np.empty((maxn, dim))
@@ -248,7 +254,8 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
     dxv = np.empty(dim)
     gw = np.empty(dim)
     for g in range(npts):
-        inv = 1.0 / scale[g]
+        for d in range(dim):
+            inv[d] = 1.0 / scale[g, d if ns > 1 else 0]
         p0 = ptr[g]
         n = ptr[g + 1] - p0
         for i in range(m):
@@ -259,7 +266,7 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
             I = nbr[p0 + q]
             for d in range(dim):
                 dxv[d] = x[g, d] - xp[I, d]
-                s[d] = dxv[d] * inv
+                s[d] = dxv[d] * inv[d]
             if need_grad:
                 w = window_and_gradient(dxv, ap[I], kind, spherical, gw)
                 _monomials(s, exps, inv, H, dH)
@@ -290,7 +297,7 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
         for q in range(fptr[g], fptr[g + 1]):
             J = fnod[q]
             for d in range(dim):
-                s[d] = (x[g, d] - xf[J, d]) * inv
+                s[d] = (x[g, d] - xf[J, d]) * inv[d]
             _monomials(s, exps, inv, H, dH)
             for i in range(m):
                 b[i] -= phi[q] * H[i]
@@ -345,7 +352,7 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                 dpsi[p0 + q, d] += v * w
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol,
                       psi, rank, resid):
     """Eq. (4), values only, 2D, n = 1, box window: :func:`_coupled_kernel`
@@ -359,6 +366,8 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
     (values only) on the points of the smoothed schemes' cell sides.
     """
     npts = x.shape[0]
+    s1 = scale.shape[1] - 1  # column of the y scale: 0 (one scale) or 1
+    a1 = ap.shape[1] - 1  # column of the y radius: 0 (isotropic) or 1
     maxn = _max_row_length(ptr)
     Wv = np.empty(maxn)
     Sx = np.empty(maxn)
@@ -370,29 +379,49 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
     c = np.empty(3)
     tmp = np.empty(3)
     for g in range(npts):
-        inv = 1.0 / scale[g]
+        inv0 = 1.0 / scale[g, 0]
+        inv1 = 1.0 / scale[g, s1]
         p0 = ptr[g]
         n = ptr[g + 1] - p0
         x0 = x[g, 0]
         x1 = x[g, 1]
         m00 = m01 = m02 = m11 = m12 = m22 = 0.0
-        for q in range(n):
-            I = nbr[p0 + q]
-            d0 = x0 - xp[I, 0]
-            d1 = x1 - xp[I, 1]
-            ia = 1.0 / ap[I]
-            w = spline(abs(d0) * ia, kind)[0] * spline(abs(d1) * ia, kind)[0]
-            s0 = d0 * inv
-            s1 = d1 * inv
-            Wv[q] = w
-            Sx[q] = s0
-            Sy[q] = s1
-            m00 += w
-            m01 += w * s0
-            m02 += w * s1
-            m11 += w * s0 * s0
-            m12 += w * s0 * s1
-            m22 += w * s1 * s1
+        if a1 == 0:  # one radius per particle
+            for q in range(n):
+                I = nbr[p0 + q]
+                d0 = x0 - xp[I, 0]
+                d1 = x1 - xp[I, 1]
+                ia = 1.0 / ap[I, 0]
+                w = spline(abs(d0) * ia, kind)[0] * spline(abs(d1) * ia, kind)[0]
+                u0 = d0 * inv0
+                u1 = d1 * inv1
+                Wv[q] = w
+                Sx[q] = u0
+                Sy[q] = u1
+                m00 += w
+                m01 += w * u0
+                m02 += w * u1
+                m11 += w * u0 * u0
+                m12 += w * u0 * u1
+                m22 += w * u1 * u1
+        else:  # one radius per coordinate
+            for q in range(n):
+                I = nbr[p0 + q]
+                d0 = x0 - xp[I, 0]
+                d1 = x1 - xp[I, 1]
+                w = (spline(abs(d0) / ap[I, 0], kind)[0]
+                     * spline(abs(d1) / ap[I, 1], kind)[0])
+                u0 = d0 * inv0
+                u1 = d1 * inv1
+                Wv[q] = w
+                Sx[q] = u0
+                Sy[q] = u1
+                m00 += w
+                m01 += w * u0
+                m02 += w * u1
+                m11 += w * u0 * u0
+                m12 += w * u0 * u1
+                m22 += w * u1 * u1
         M[0, 0] = m00
         M[0, 1] = M[1, 0] = m01
         M[0, 2] = M[2, 0] = m02
@@ -405,8 +434,8 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
         for q in range(fptr[g], fptr[g + 1]):
             J = fnod[q]
             b[0] -= phi[q]
-            b[1] -= phi[q] * (x0 - xf[J, 0]) * inv
-            b[2] -= phi[q] * (x1 - xf[J, 1]) * inv
+            b[1] -= phi[q] * (x0 - xf[J, 0]) * inv0
+            b[2] -= phi[q] * (x1 - xf[J, 1]) * inv1
         rk = _pivoted_cholesky(M, L, piv, tol)
         rank[g] = rk
         _solve_basic(L, piv, rk, b, c, tmp)
@@ -421,6 +450,127 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
             psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q]) * Wv[q]
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+def _values_3d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol,
+                      psi, rank, resid):
+    """Eq. (4), values only, 3D, n = 1, box window: :func:`_values_2d_linear` in
+    3D, with the monomials (1, s_x, s_y, s_z).
+
+    Kept equal to :func:`_coupled_kernel` by
+    ``tests/test_rk.py::test_3d_linear_values_path_equals_the_general_kernel``;
+    about 3x faster than it on the 3D smoothed schemes' face points, which
+    are most of a 3D basis' evaluations.
+    """
+    npts = x.shape[0]
+    s1 = 1 if scale.shape[1] > 1 else 0  # 0: one scale; 1: one per coordinate
+    a1 = 1 if ap.shape[1] > 1 else 0  # 0: isotropic; 1: one radius per coordinate
+    maxn = _max_row_length(ptr)
+    Wv = np.empty(maxn)
+    Sx = np.empty(maxn)
+    Sy = np.empty(maxn)
+    Sz = np.empty(maxn)
+    M = np.empty((4, 4))
+    L = np.empty((4, 4))
+    piv = np.empty(4, dtype=np.int64)
+    b = np.empty(4)
+    c = np.empty(4)
+    tmp = np.empty(4)
+    for g in range(npts):
+        inv0 = 1.0 / scale[g, 0]
+        inv1 = 1.0 / scale[g, s1]
+        inv2 = 1.0 / scale[g, 2 * s1]
+        p0 = ptr[g]
+        n = ptr[g + 1] - p0
+        x0 = x[g, 0]
+        x1 = x[g, 1]
+        x2 = x[g, 2]
+        m00 = m01 = m02 = m03 = m11 = m12 = m13 = m22 = m23 = m33 = 0.0
+        for q in range(n):
+            I = nbr[p0 + q]
+            d0 = x0 - xp[I, 0]
+            d1 = x1 - xp[I, 1]
+            d2 = x2 - xp[I, 2]
+            w = (spline(abs(d0) / ap[I, 0], kind)[0] * spline(abs(d1) / ap[I, a1], kind)[0]
+                 * spline(abs(d2) / ap[I, 2 * a1], kind)[0])
+            u0 = d0 * inv0
+            u1 = d1 * inv1
+            u2 = d2 * inv2
+            Wv[q] = w
+            Sx[q] = u0
+            Sy[q] = u1
+            Sz[q] = u2
+            m00 += w
+            m01 += w * u0
+            m02 += w * u1
+            m03 += w * u2
+            m11 += w * u0 * u0
+            m12 += w * u0 * u1
+            m13 += w * u0 * u2
+            m22 += w * u1 * u1
+            m23 += w * u1 * u2
+            m33 += w * u2 * u2
+        M[0, 0] = m00
+        M[0, 1] = M[1, 0] = m01
+        M[0, 2] = M[2, 0] = m02
+        M[0, 3] = M[3, 0] = m03
+        M[1, 1] = m11
+        M[1, 2] = M[2, 1] = m12
+        M[1, 3] = M[3, 1] = m13
+        M[2, 2] = m22
+        M[2, 3] = M[3, 2] = m23
+        M[3, 3] = m33
+        b[0] = 1.0
+        b[1] = 0.0
+        b[2] = 0.0
+        b[3] = 0.0
+        for q in range(fptr[g], fptr[g + 1]):
+            J = fnod[q]
+            b[0] -= phi[q]
+            b[1] -= phi[q] * (x0 - xf[J, 0]) * inv0
+            b[2] -= phi[q] * (x1 - xf[J, 1]) * inv1
+            b[3] -= phi[q] * (x2 - xf[J, 2]) * inv2
+        rk = _pivoted_cholesky(M, L, piv, tol)
+        rank[g] = rk
+        _solve_basic(L, piv, rk, b, c, tmp)
+        res = 0.0
+        for i in range(4):
+            v = M[i, 0] * c[0] + M[i, 1] * c[1] + M[i, 2] * c[2] + M[i, 3] * c[3] - b[i]
+            if abs(v) > res:
+                res = abs(v)
+        resid[g] = res
+        c0, c1, c2, c3 = c[0], c[1], c[2], c[3]
+        for q in range(n):
+            psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q] + c3 * Sz[q]) * Wv[q]
+
+
+@numba.njit(cache=True, nogil=True)
+def _direction_scale(scale, ptr, nbr, ap):
+    """Per-coordinate monomial scales ``(npts, dim)`` for per-direction radii
+    ``ap`` ``(npart, dim)``: ``scale[g]`` along the direction of the widest
+    supports the point sees, shrunk along the others in the ratio of the
+    largest radius ``a_{I,d}`` among its particles (``scale[g]`` throughout
+    where it sees none)."""
+    npts = len(scale)
+    dim = ap.shape[1]
+    out = np.empty((npts, dim))
+    mx = np.empty(dim)
+    for g in range(npts):
+        for d in range(dim):
+            mx[d] = 0.0
+        for q in range(ptr[g], ptr[g + 1]):
+            I = nbr[q]
+            for d in range(dim):
+                if ap[I, d] > mx[d]:
+                    mx[d] = ap[I, d]
+        top = 0.0
+        for d in range(dim):
+            if mx[d] > top:
+                top = mx[d]
+        for d in range(dim):
+            out[g, d] = scale[g] * (mx[d] / top) if top > 0.0 else scale[g]
+    return out
+
+
 def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
                             dphi, order, kind=0, spherical=False,
                             gradient=True, tol=PIVOT_TOL):
@@ -432,12 +582,22 @@ def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
     ----------
     x : ndarray, (npts, dim)
         Evaluation points.
-    scale : ndarray, (npts,)
-        Length that scales the monomials at each point.
+    scale : ndarray, (npts,) or (npts, dim)
+        Length that scales the monomials at each point, or one length per
+        coordinate.  Any positive per-point scale keeps eq. (2) exact (it is
+        the same for every node in the sums); it only conditions the moment
+        matrix.  With per-direction radii ``ap`` and a scale of shape
+        ``(npts,)``, the scale along coordinate d is
+        ``scale * max_I a_{I,d} / max_{I,k} a_{I,k}`` over the point's
+        particles, so that the scaled offsets stay of order one across the
+        short side of stretched cells (cond(M) would otherwise grow with the
+        squared aspect ratio for n = 1, its fourth power for n = 2).
     ptr, nbr : ndarray
         Particles seen by point ``g``: ``nbr[ptr[g]:ptr[g+1]]`` (rows of ``xp``).
     xp, ap : ndarray
-        Particle coordinates ``(npart, dim)`` and support radii ``(npart,)``.
+        Particle coordinates ``(npart, dim)`` and support radii: ``(npart,)``
+        (isotropic) or ``(npart, dim)`` (one radius per coordinate, see
+        :mod:`skfem_meshfree.kernels`).
     fptr, fnod : ndarray
         FE nodes at point ``g``: ``fnod[fptr[g]:fptr[g+1]]`` (rows of ``xf``).
     xf : ndarray, (nfe, dim)
@@ -473,16 +633,36 @@ def coupled_shape_functions(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi,
     rank = np.empty(x.shape[0], dtype=np.int64)
     resid = np.empty(x.shape[0])
     f8, i8 = np.float64, np.int64
-    common = (x, np.ascontiguousarray(scale, dtype=f8), np.ascontiguousarray(ptr, dtype=i8),
-              np.ascontiguousarray(nbr, dtype=i8), np.ascontiguousarray(xp, dtype=f8),
-              np.ascontiguousarray(ap, dtype=f8), np.ascontiguousarray(fptr, dtype=i8),
-              np.ascontiguousarray(fnod, dtype=i8),
+    ptr = np.ascontiguousarray(ptr, dtype=i8)
+    nbr = np.ascontiguousarray(nbr, dtype=i8)
+    ap = radii_table(ap, len(xp), dim)
+    scale = np.ascontiguousarray(scale, dtype=f8)
+    if scale.ndim == 1:
+        scale = (_direction_scale(scale, ptr, nbr, ap) if ap.shape[1] > 1
+                 else scale.reshape(-1, 1))
+    common = (x, scale, ptr, nbr, np.ascontiguousarray(xp, dtype=f8), ap,
+              np.ascontiguousarray(fptr, dtype=i8), np.ascontiguousarray(fnod, dtype=i8),
               np.ascontiguousarray(xf, dtype=f8).reshape(-1, dim),
               np.ascontiguousarray(phi, dtype=f8))
     if not gradient and dim == 2 and order == 1 and not spherical:
         _values_2d_linear(*common, int(kind), float(tol), psi, rank, resid)
+    elif not gradient and dim == 3 and order == 1 and not spherical:
+        _values_3d_linear(*common, int(kind), float(tol), psi, rank, resid)
     else:
         _coupled_kernel(*common, np.ascontiguousarray(dphi, dtype=f8).reshape(-1, dim),
                         exps, int(kind), bool(spherical), bool(gradient), float(tol),
                         psi, dpsi, rank, resid)
     return psi, dpsi, rank, resid
+
+
+def radii_table(ap, npart, dim):
+    """Support radii as the kernels read them: a contiguous ``(npart, 1)``
+    (isotropic, from ``(npart,)``) or ``(npart, dim)`` array (one radius per
+    coordinate); a ``(npart, 1)`` table is isotropic too."""
+    ap = np.ascontiguousarray(ap, dtype=np.float64)
+    if ap.ndim == 1:
+        return ap.reshape(-1, 1)
+    if ap.ndim != 2 or ap.shape[0] != npart or ap.shape[1] not in (1, dim):
+        raise ValueError(f"support radii of shape {ap.shape}: expected ({npart},) or "
+                         f"({npart}, {dim}).")
+    return ap

@@ -27,12 +27,17 @@ from .kernels import parse_kernel
 from .layout import merge_by_point
 from .neighbours import (
     SupportTooLargeError,
+    estimate_kept_pairs,
     estimate_neighbour_memory,
     find_neighbours_in_cells,
     memory_limit,
 )
 from .rk import coupled_shape_functions, monomial_exponents
 
+#: Bytes per (point, local function) pair and per component of what a basis
+#: keeps: its value, gradient and node (:meth:`CoupledShapeFunctions.check_memory`
+#: multiplies it by 2 + dim).
+KEPT_BYTES = 8
 #: Largest accepted violation of the reproducing conditions, ``|M c - b|``.
 CONSISTENCY_TOL = 1e-8
 #: Largest accepted error of the reproduced gradients (relative, see
@@ -96,6 +101,7 @@ class CoupledShapeFunctions:
         self.kernel = kernel
         self.kind, self.spherical = parse_kernel(kernel)
         self.nmono = len(monomial_exponents(zone.dim, self.order))
+        self._cell_has_fe = None
 
     # -- eq. (3) ----------------------------------------------------------------
 
@@ -104,8 +110,9 @@ class CoupledShapeFunctions:
         ``local``) for a normalized ``support`` (default the zone's):
         :class:`Eq3Terms`, unchecked."""
         z = self.zone
+        # the zone's own radii (the same array every call: its search trees are kept)
+        a = z.a if support is None or support == z.support else support * z.h
         support = z.support if support is None else support
-        a = support * z.h
         # the particles whose support holds each point (eq. 4)
         try:
             pptr, pnbr = find_neighbours_in_cells(x, cells, z.mesh, z.xp, a, self.spherical)
@@ -124,15 +131,20 @@ class CoupledShapeFunctions:
         ``ptr, nodes, phi, dphi (n, dim)``.  Evaluated only at points whose
         element has FE nodes."""
         z = self.zone
-        tn = z.mesh.t[:, cells]  # (nloc, npts)
-        mask = z.is_fe[tn].T  # (npts, nloc)
-        phi = np.zeros(tn.shape)
-        dphi = np.zeros((tn.shape[0], z.dim, len(cells)))
-        some = np.nonzero(mask.any(axis=1))[0]
-        if len(some):
-            phi[:, some], dphi[:, :, some] = self._fe_functions(cells[some], local[some])
-        fptr = np.concatenate(([0], np.cumsum(mask.sum(axis=1))))
-        fnod = tn.T[mask].astype(np.int64)
+        if self._cell_has_fe is None:  # once per zone: blocks call this many times
+            self._cell_has_fe = z.is_fe[z.mesh.t].any(axis=0)
+        some = np.nonzero(self._cell_has_fe[cells])[0]  # points whose cell has FE nodes
+        fptr = np.zeros(len(cells) + 1, dtype=np.int64)
+        if len(some) == 0:
+            return (fptr, np.zeros(0, dtype=np.int64), np.zeros(0),
+                    np.zeros((0, z.dim)))
+        cs = cells[some]
+        mask = z.is_fe[z.mesh.t[:, cs]].T  # (nsome, nloc)
+        phi, dphi = self._fe_functions(cs, local[some])
+        counts = np.zeros(len(cells), dtype=np.int64)
+        counts[some] = mask.sum(axis=1)
+        np.cumsum(counts, out=fptr[1:])
+        fnod = z.mesh.t[:, cs].T[mask].astype(np.int64)
         return fptr, fnod, phi.T[mask], np.ascontiguousarray(np.moveaxis(dphi, 2, 0)[mask])
 
     def _fe_functions(self, cells, local):
@@ -305,11 +317,52 @@ class CoupledShapeFunctions:
                 return float(c)
         return None
 
+    def check_memory(self, cells, points_per_cell):
+        """Refuse the zone's support if the cell layout of ``points_per_cell``
+        integration points in each of ``cells`` (what the basis keeps: values
+        and gradients of every local function, :data:`KEPT_BYTES` per pair)
+        would not fit in memory: :class:`SupportTooLargeError`, with a support
+        that fits.
+
+        The basis is built in blocks of cells (:mod:`skfem_meshfree.blocks`);
+        each block's search checks its own transient lists (smoothing points
+        included), so this checks what all blocks keep together, first.
+        """
+        z = self.zone
+        cells = np.asarray(cells, dtype=np.int64)
+        if len(cells) == 0 or len(z.xp) == 0:
+            return
+        per_pair = KEPT_BYTES * (2 + z.dim)
+
+        def kept(c):
+            return per_pair * estimate_kept_pairs(len(cells), points_per_cell, cells,
+                                                  z.mesh, z.xp, c * z.h, self.spherical)
+
+        nbytes, limit = kept(z.support), memory_limit()
+        if nbytes <= limit:
+            return
+        lo, hi = 0.0, z.support
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if kept(mid) <= 0.5 * limit else (lo, mid)
+        npts = points_per_cell * len(cells)
+        fit = (f"support <= {lo:.3g} would fit (about half the limit)" if lo > 0 else
+               "even the smallest support would not fit: use fewer cells")
+        raise SupportTooLargeError(
+            f"support={z.support:g} is too large for this zone: the basis would keep "
+            f"about {nbytes / 1e9:.3g} GB of shape functions ({nbytes / per_pair:.3g} "
+            f"point-function pairs at {npts:.0f} points, {nbytes / per_pair / npts:.0f} "
+            f"functions per point), above the limit of {limit / 1e9:.3g} GB "
+            f"(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); {fit}. "
+            "Typical supports: 1.5-2.5 for order 1, 2.5-3.5 for order 2.",
+            estimate=nbytes, pairs=nbytes / per_pair, limit=limit)
+
     def _support_too_large(self, err, x, cells, support):
         """:class:`SupportTooLargeError` naming the support that would fit (half
         the memory limit, found by bisection on the estimate)."""
         z = self.zone
         limit = memory_limit()
+        npts = len(x)
         lo, hi = 0.0, support
         for _ in range(20):
             mid = 0.5 * (lo + hi)
@@ -323,7 +376,7 @@ class CoupledShapeFunctions:
         return SupportTooLargeError(
             f"support={support:g} is too large for this zone: its neighbour lists would "
             f"take about {err.estimate / 1e9:.3g} GB ({err.pairs:.3g} point-particle "
-            f"pairs at {len(x)} points, {err.pairs / max(len(x), 1):.0f} particles per "
+            f"pairs at {npts:.0f} points, {err.pairs / max(npts, 1):.0f} particles per "
             f"point), above the limit of {limit / 1e9:.3g} GB "
             f"(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); {fit}. "
             "Typical supports: 1.5-2.5 for order 1, 2.5-3.5 for order 2.",

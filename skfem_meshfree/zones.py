@@ -20,9 +20,11 @@ Orientation: point arrays are point-major, ``(npoints, dim)`` (``xp``,
 import numpy as np
 
 from .checks import inverse_map
-from .neighbours import nodal_spacing
+from .neighbours import nodal_extent, nodal_spacing
 
 BOUNDARY_MODES = ("fe", "interface")
+#: Support rules of a zone (:func:`nodal_lengths`, :class:`Zone`).
+SUPPORT_SHAPES = ("isotropic", "directional")
 
 #: Default normalized support c by order.  n = 2 takes 3.2, not 3: with the box
 #: window on a uniform grid c = 3 puts particles exactly on their support's
@@ -45,6 +47,16 @@ class InterfaceOrderWarning(UserWarning):
 
     A ``UserWarning``, so existing filters keep working; silence it alone with
     ``warnings.simplefilter("ignore", InterfaceOrderWarning)``.
+    """
+
+
+class SupportOverlapWarning(UserWarning):
+    """The supports span so many node rows that the stiffness is likely nearly
+    singular (see :meth:`Zone.overlap_warning`): solvers slow down or fail.
+
+    The message names a support (and ``support_shape="directional"`` where
+    the cells are stretched) that would fit.  Silence it alone with
+    ``warnings.simplefilter("ignore", SupportOverlapWarning)``.
     """
 
 
@@ -127,6 +139,94 @@ def _margin(local, simplex):
     return np.minimum(local.min(axis=1), (1.0 - local).min(axis=1))  # [0, 1]^d
 
 
+def check_support_shape(support_shape):
+    """``support_shape`` checked against :data:`SUPPORT_SHAPES`."""
+    if not isinstance(support_shape, str) or support_shape not in SUPPORT_SHAPES:
+        raise ValueError(
+            f"support_shape={support_shape!r}; use 'isotropic' (a_I = c h_I, h_I the "
+            "longest mesh edge at node I, the same radius along every axis; the default) "
+            "or 'directional' (a_Id = c h_Id, h_Id the node's extent along axis d, for "
+            "stretched cells).")
+    return support_shape
+
+
+def nodal_lengths(mesh, nodes, support_shape="isotropic"):
+    """The lengths that the normalized support multiplies at ``nodes``:
+    :func:`~skfem_meshfree.neighbours.nodal_spacing` ``(n,)`` for
+    ``"isotropic"``, :func:`~skfem_meshfree.neighbours.nodal_extent`
+    ``(n, dim)`` for ``"directional"``."""
+    if check_support_shape(support_shape) == "isotropic":
+        return nodal_spacing(mesh, nodes)
+    return nodal_extent(mesh, nodes)
+
+
+#: Largest median supports, in node rows (:func:`support_rows`), before
+#: :class:`SupportOverlapWarning`, by dimension and order: ``(along the
+#: longest direction, along the shortest)``.  Measured on grids of ``hx`` by
+#: ``hy`` cells (pure meshfree Poisson, LBI, ``boundary="fe"``; condition
+#: numbers of the condensed stiffness on 31 x 31 nodes, AMG-CG to 1e-8 on
+#: 101 x 101, benchmarks/bench_aniso.py), rows (long, short) -> condition number:
+#:
+#: - 2D, n = 1: (2, 2) 1.0e2, (2.5, 2.5) 5.6e3, (2.8, 2.8) 2.1e5, (3, 3) 3.7e6
+#:   (the first eigenvalues below 1e-6 of the largest; AMG 461 iterations
+#:   against 11 at (2, 2)), (3.2, 3.2) 9.6e7; (2, 3) 1.5e4, (2, 3.5) 1.2e6,
+#:   (2, 4) 2.9e8 (AMG fails); triangles split from the grid, isotropic c = 2:
+#:   (2, 2.83) 3.5e5, AMG 242.
+#: - 2D, n = 0: (2.5, 2.5) 3.1e3, (3, 3) 2.0e6, (1.5, 3) 1.7e3, (1.5, 3.75) 4.3e6.
+#: - 2D, n = 2: (3.2, 3.2) 2.2e5, (3.6, 3.6) 2.8e8; (3.2, 3.5) 3.2e6, (3.2, 4) 4.2e8.
+#: - 3D hexahedra 11^3, n = 1: (2.5, 2.5) 7.3e4, (3, 3) 2.4e7, (2, 3) 6.0e5, (2, 4) 3.1e9.
+#: - 1D, 101 nodes: n = 1: 3 1.6e3, 3.5 2.5e5, 3.7 7.4e6; n = 2: 3.8 2.7e4, 4 6.9e6.
+OVERLAP_ROWS = {1: {0: (3.5, 3.5), 1: (3.5, 3.5), 2: (3.9, 3.9)},
+                2: {0: (2.9, 3.4), 1: (2.9, 3.4), 2: (3.4, 3.8)},
+                3: {0: (2.9, 3.4), 1: (2.9, 3.4), 2: (3.4, 3.8)}}
+
+
+def support_rows(mesh, nodes, a):
+    r"""How many node rows the support of each node spans along its shortest and
+    its longest direction.
+
+    For the nodes ``nodes`` with radii ``a`` (``(n,)`` or ``(n, dim)``) the
+    smaller of two estimates, both exact on axis-aligned grids (``c`` on
+    uniform grids; ``c A`` across and ``c`` along cells of aspect ratio A with
+    isotropic supports; ``c`` with directional ones):
+
+    - per axis, :math:`a_{I,d} / h_{I,d}` with :math:`h_{I,d}` the node's extent
+      along axis d (:func:`~skfem_meshfree.neighbours.nodal_extent`); it
+      overestimates on grids rotated against the axes (by up to
+      :math:`\sqrt 2`, at 45 degrees);
+    - per edge, :math:`\|(u_d a_{I,d})_d\| / |e|` for the mesh edges :math:`e`
+      at the node, :math:`u = e / |e|`: the window's reach along the edge (a box
+      window's second moment along a unit direction u grows as
+      :math:`\sum_d u_d^2 a_d^2`, whatever the rotation) in edge lengths; it
+      overestimates where a node has one short edge (jittered, graded meshes).
+
+    Returns
+    -------
+    short, long : ndarray, (n,)
+        The largest (over axes, over edges) and the smallest.
+    """
+    from .neighbours import mesh_edges
+    nodes = np.asarray(nodes, dtype=np.int64)
+    a = np.asarray(a, dtype=np.float64)
+    dim = mesh.dim()
+    ad = np.broadcast_to(a[:, None] if a.ndim == 1 else a, (len(nodes), dim))
+    ext = nodal_extent(mesh, nodes)
+    ratio = np.divide(ad, ext, out=np.full(ad.shape, np.inf), where=ext > 0)
+    e = mesh_edges(mesh)
+    v = (mesh.p[:, e[1]] - mesh.p[:, e[0]]).T  # (nedges, dim)
+    length = np.linalg.norm(v, axis=1)
+    full = np.zeros((mesh.nvertices, dim))
+    full[nodes] = ad
+    hi = np.zeros(mesh.nvertices)
+    lo = np.full(mesh.nvertices, np.inf)
+    for end in (e[0], e[1]):
+        reach = np.linalg.norm(v / length[:, None] * full[end], axis=1) / length
+        np.maximum.at(hi, end, reach)
+        np.minimum.at(lo, end, reach)
+    return (np.minimum(ratio.max(axis=1), hi[nodes]),
+            np.minimum(ratio.min(axis=1), lo[nodes]))
+
+
 class Zone:
     """The elements and nodes of a meshfree zone (eq. 1-4, 17) and their supports.
 
@@ -143,14 +243,33 @@ class Zone:
         Normalized support c: :math:`a_I = c\\,h_I`.
     mapping : skfem Mapping
         The mesh's mapping (what ``CellBasis.mapping`` is).
+    support_shape : {"isotropic", "directional"}
+        ``"isotropic"`` (the default): one radius per particle,
+        :math:`a_I = c\\,h_I` with :math:`h_I` the longest mesh edge at node I
+        (:func:`~skfem_meshfree.neighbours.nodal_spacing`).  ``"directional"``:
+        one radius per particle and axis, :math:`a_{I,d} = c\\,h_{I,d}` with
+        :math:`h_{I,d}` the largest extent along axis d of the mesh edges at I
+        (:func:`~skfem_meshfree.neighbours.nodal_extent`), so that a support
+        spans about ``c`` node rows in each direction on stretched cells; box
+        windows become products of 1D splines of :math:`|x_d - x_{Id}| / a_{I,d}`,
+        spherical ones splines of the scaled distance (an axis-aligned
+        ellipse).  The two rules agree on uniform square grids; on triangles
+        split from a grid the directional radii are the grid steps, not the
+        diagonal, so a given ``c`` means a smaller support than the isotropic
+        rule's; on cells rotated against the axes they are the edges'
+        projections (the windows stay axis-aligned).
 
     Attributes
     ----------
     particles, fe_nodes : ndarray
         Node indices, ascending.
     is_fe : ndarray of bool, (nvertices,)
-    h, a : ndarray, (nparticles,)
-        Nodal spacing and support radius of every particle.
+    h, a : ndarray, (nparticles,) or (nparticles, dim)
+        Nodal spacing and support radius of every particle (per axis with
+        ``support_shape="directional"``); every consumer passes
+        ``support * h`` on to the neighbour search and the kernels, which take
+        both shapes.
+    support_shape : str
     xp : ndarray, (nparticles, dim)
         Particle coordinates.
     xf : ndarray, (nvertices, dim)
@@ -159,16 +278,18 @@ class Zone:
         Zone nodes shared with elements outside the zone.
     """
 
-    def __init__(self, mesh, elem, tind, boundary, support, mapping):
+    def __init__(self, mesh, elem, tind, boundary, support, mapping,
+                 support_shape="isotropic"):
         self.mesh, self.elem, self.mapping = mesh, elem, mapping
         self.tind = np.asarray(tind, dtype=np.int64)
         self.boundary = boundary
         self.support = float(support)
+        self.support_shape = check_support_shape(support_shape)
         self.dim = mesh.dim()
         self.particles, self.fe_nodes = classify_nodes(mesh, self.tind, boundary)
         self.is_fe = np.zeros(mesh.nvertices, dtype=bool)
         self.is_fe[self.fe_nodes] = True
-        self.h = nodal_spacing(mesh, self.particles)
+        self.h = nodal_lengths(mesh, self.particles, self.support_shape)
         self.a = self.support * self.h
         self.xp = np.ascontiguousarray(mesh.p[:, self.particles].T)
         self.xf = np.ascontiguousarray(mesh.p.T)
@@ -297,10 +418,64 @@ class Zone:
         Xb = X.reshape(dim, npts, k)[:, rows, best].T
         return cand[rows, best], np.ascontiguousarray(Xb), margin[rows, best]
 
+    def overlap(self):
+        """Medians over the particles of :func:`support_rows`: how many node
+        rows a support spans along the node's shortest and longest direction,
+        ``(short, long)`` (zeros without particles)."""
+        if len(self.particles) == 0:
+            return 0.0, 0.0
+        short, long = support_rows(self.mesh, self.particles, self.a)
+        return float(np.median(short)), float(np.median(long))
+
+    def overlap_warning(self, order):
+        """``(message, SupportOverlapWarning)`` if the supports are likely to
+        make the stiffness nearly singular for ``order``, else None.
+
+        The cheap estimate: :meth:`overlap` against the measured limits of
+        :data:`OVERLAP_ROWS`, along the shortest direction (stretched cells
+        with isotropic supports) and along the longest (too large a support
+        anyway).  The message names the supports that would fit:
+        ``support_shape="directional"`` (about ``c`` rows each way) where that
+        suffices, and a smaller ``support``.
+        """
+        order = int(order)
+        long_max, short_max = OVERLAP_ROWS[min(max(self.dim, 1), 3)][order]
+        short, long = self.overlap()
+        if short <= short_max and long <= long_max:
+            return None
+        c = self.support
+        fits = []
+        if self.support_shape == "isotropic" and c <= long_max and short > short_max:
+            fits.append(f"support_shape='directional' (a_Id = c h_Id, h_Id the node's "
+                        f"extent along axis d: about {c:g} rows each way with "
+                        f"support={c:g})")
+        scale = min(short_max / short, long_max / max(long, 1e-300))
+        c_fit = np.floor(10.0 * c * scale + 1e-6) / 10.0
+        minimum = 0.5 * DEFAULT_SUPPORT[order] + 0.5  # n = 1: 1.5, n = 2: 2.1
+        if c_fit >= minimum:
+            fits.append(f"support <= {c_fit:g} with support_shape={self.support_shape!r}")
+        elif fits:
+            fits[-1] += (f"; an isotropic support small enough here (<= {c_fit:g}) "
+                         f"would leave too few particles for order {order}")
+        else:
+            fits.append(f"support_shape='directional' with support <= {long_max:g}")
+        return (
+            f"The supports span {short:.3g} node rows along the nodes' shortest direction "
+            f"and {long:.3g} along their longest (medians over the particles; "
+            f"support={c:g}, support_shape={self.support_shape!r}), above {short_max:g} "
+            f"or {long_max:g} for order {order} in {self.dim}D: the shape functions are "
+            f"nearly linearly dependent, so the stiffness is likely nearly singular "
+            f"(direct solvers pivot and fill in, AMG stalls). Use "
+            + " or ".join(fits) + ".", SupportOverlapWarning)
+
     def order_warnings(self, order):
         """``(message, category)`` of the warnings that ``order`` calls for on
-        this zone (the basis issues them at its caller)."""
+        this zone (the basis issues them at its caller), the support overlap
+        (:meth:`overlap_warning`) included."""
         out = []
+        overlap = self.overlap_warning(order)
+        if overlap is not None:
+            out.append(overlap)
         if order > 1 and len(self.interface) > 0:
             out.append((
                 f"order={order} exceeds the FE order 1: particle functions no "

@@ -670,3 +670,232 @@ def test_user_error_keeps_output(tmp_path):
     with meshio.xdmf.TimeSeriesReader(str(out)) as rd:
         rd.read_points_cells()
         assert rd.num_steps > 3
+
+
+# -- the 3D hot path (issue 12): closed-form eigenvalues, scalar kernel -------------
+
+def _eig_cases():
+    rng = np.random.default_rng(3)
+
+    def rotate(lams):
+        R = np.linalg.qr(rng.standard_normal((len(lams), 3, 3)))[0]
+        return np.einsum("kij,kj,klj->kil", R, lams, R)
+    n = 300
+    x = rng.standard_normal(n)
+    X = rng.standard_normal((n, 3, 3))
+    cases = {"random": X + X.transpose(0, 2, 1),
+             "diagonal": np.array([np.diag(v) for v in rng.standard_normal((n, 3))]),
+             "two equal": rotate(np.c_[x, x, rng.standard_normal(n)]),
+             "three equal": rotate(np.c_[x, x, x]),
+             "special": np.array([np.diag([2.0, 2.0, 1.0]), np.diag([1.0, 2.0, 2.0]),
+                                  np.eye(3), np.zeros((3, 3)), np.diag([0.0, 0.0, 1.0]),
+                                  [[1.0, 1, 0], [1, 1, 0], [0, 0, 0]], np.ones((3, 3))])}
+    for d in (1e-6, 1e-10, 1e-14):
+        cases[f"near pair {d:g}"] = rotate(np.c_[x, x + d * rng.standard_normal(n),
+                                                 rng.standard_normal(n)])
+        cases[f"near triple {d:g}"] = rotate(x[:, None] + d * rng.standard_normal((n, 3)))
+    for sc in (1e-150, 1e150):
+        cases[f"scaled {sc:g}"] = sc * (X + X.transpose(0, 2, 1))
+    F = np.eye(3) + 0.5 * rng.standard_normal((n, 3, 3))
+    cases["F F^T"] = np.einsum("kij,klj->kil", F, F)
+    return cases
+
+
+@pytest.mark.parametrize("case", list(_eig_cases()))
+def test_closed_form_eigen_against_eigh(case):
+    """sym_eig3_closed against numpy.linalg.eigh on random, diagonal, repeated,
+    nearly repeated and scaled symmetric matrices: eigenvalues, reconstruction
+    Q diag(l) Q^T and orthonormality to 1e-12 of the largest entry (measured
+    below 3e-15)."""
+    from skfem_meshfree.explicit.materials import sym_eig3_closed
+    A = _eig_cases()[case]
+    for a in A:
+        r = sym_eig3_closed(a[0, 0], a[1, 1], a[2, 2], a[0, 1], a[1, 2], a[0, 2])
+        lam = np.array(r[:3])
+        Q = np.array(r[3:]).reshape(3, 3).T  # columns: eigenvectors
+        scale = max(np.abs(a).max(), 1e-300)
+        assert np.abs(np.sort(lam) - np.linalg.eigh(a)[0]).max() <= 1e-12 * scale
+        assert np.abs(Q @ np.diag(lam) @ Q.T - a).max() <= 1e-12 * scale
+        assert np.abs(Q.T @ Q - np.eye(3)).max() <= 1e-12
+
+
+def _kernels_agree(m, bases, mats, steps=3, amp=0.1):
+    """Generic 3 x 3 kernel against the 2D / 3D scalar one along a loading
+    path: the largest difference of forces, history and von Mises stress, and
+    of the cells' frequency proxies."""
+    from skfem_meshfree.explicit.force import gamma_table, internal_force_solid
+    dim = m.dim()
+    fast = internal_force_plane if dim == 2 else internal_force_solid
+    rng = np.random.default_rng(0)
+    shear = np.c_[m.p[1], -0.5 * m.p[0]] if dim == 2 else \
+        np.c_[m.p[1], -0.5 * m.p[0], 0.3 * m.p[2] - 0.2 * m.p[0]]
+    d = 0.01 * rng.standard_normal((m.nvertices, dim)) + amp * shear
+    worst, worst_proxy = 0.0, 0.0
+    for b in bases:
+        t = point_table(b)
+        gam = gamma_table(t.ptr, t.grad)
+        for mat in mats:
+            for fbar in (False, True):
+                out = []
+                for kern in (internal_force, fast):
+                    h = initial_history(t.npoints)
+                    vm = np.zeros(t.npoints)
+                    om = np.zeros(t.npoints // t.nq)
+                    f = np.zeros((m.nvertices, dim))
+                    for k in range(steps):  # a loading path, so that history matters
+                        f[:] = 0
+                        assert kern(d * (1 + 0.3 * k), t.ptr, t.nodes, t.grad, t.dx, t.nq,
+                                    mat.kind, mat.params(), h, vm, fbar, False, f, gam,
+                                    om) == -1
+                    out.append((f, h, vm, om))
+                (f0, h0, v0, o0), (f1, h1, v1, o1) = out
+                err = max(np.abs(f0 - f1).max() / np.abs(f0).max(), np.abs(h0 - h1).max(),
+                          np.abs(v0 - v1).max() / v0.max())
+                worst = max(worst, err)
+                worst_proxy = max(worst_proxy, np.abs(o0 - o1).max() / o0.max())
+    return worst, worst_proxy
+
+
+def test_solid_kernel_equals_generic_kernel():
+    """The scalar 3D hot path (closed-form eigenvalues for J2, fused
+    multiply-adds) gives the generic 3 x 3 kernel's forces, history and von
+    Mises stress, for every law, with and without F-bar, FE and meshfree points
+    (1e-12; measured 1e-14), and its frequency proxies (1e-8; measured 9e-10,
+    Cardano's largest eigenvalue of a nearly isotropic cell mean)."""
+    m = skfem.MeshHex.init_tensor(*[np.linspace(0, 1, 4)] * 3)
+    e = vec("hex")
+    bases = [skfem.Basis(m, e, intorder=3), MeshfreeBasis(m, e, support=2.0)]
+    mats = [LinearElastic(1e3, 0.3), StVenantKirchhoff(1e3, 0.3), NeoHookean(1e3, 0.3),
+            J2Plasticity(1e3, 0.3, 5.0, 10.0)]
+    err, err_proxy = _kernels_agree(m, bases, mats)
+    assert err < 1e-12 and err_proxy < 1e-8
+
+
+def test_plane_kernel_proxies_equal_generic():
+    """The plane-strain kernel's cell frequency proxies equal the generic
+    kernel's (and its forces, as in test_plane_kernel_equals_generic_kernel)."""
+    m = make_mesh("quad", 6, 0.2, 2)
+    mats = [LinearElastic(1e3, 0.3), StVenantKirchhoff(1e3, 0.3), NeoHookean(1e3, 0.3),
+            J2Plasticity(1e3, 0.3, 5.0, 10.0)]
+    err, err_proxy = _kernels_agree(m, [skfem.Basis(m, vec("quad"), intorder=3)], mats)
+    assert err < 1e-12 and err_proxy < 1e-12
+
+
+def _taylor(model, penalty=0.1):
+    """The Taylor bar's coarse level, with the wall's penalty factor at which
+    these tests' figures were measured (Contact's default 0.1; the example
+    itself uses 1, ``WALL_PENALTY``)."""
+    from .helpers import load_example
+    tb = load_example("taylor_bar")
+    tb.WALL_PENALTY = penalty
+    return tb, tb.build(1, model)
+
+
+@pytest.mark.parametrize("model", ["fe", "coupled"])
+def test_taylor_bar_solid_kernel_equals_generic_over_steps(model, monkeypatch):
+    """The Taylor bar's coarse level, 300 steps of impact (a fixed step, half the
+    initial stable one: 14 us, into plastic flow): the run with the 3D scalar kernel
+    and the run with the generic 3 x 3 kernel give the same displacements,
+    internal forces and history (5e-10 relative; measured 2e-11, 9e-11, 8e-11)
+    and von Mises stresses (5e-9 of the largest; measured 9e-10).  One call
+    agrees to 1e-14; over the steps the rounding difference (Jacobi against
+    closed-form eigenvalues) is amplified at points that just yield, where the
+    plastic increment is (q - sigma_y) / (3 mu + H), a difference of nearly
+    equal numbers."""
+    from skfem_meshfree.explicit import model as model_module
+    out = []
+    for kern in (model_module.internal_force_solid, internal_force):
+        monkeypatch.setattr(model_module, "internal_force_solid", kern)
+        tb, (m, bases, md) = _taylor(model)
+        dt = 0.5 * md.stable_time_step()
+        md.run(300 * dt, dt=dt, progress=False, reestimate_strain=None,
+               reestimate_every=10 ** 9, record_every=10 ** 9)
+        out.append((md.d.copy(), md.internal_force(), [h.copy() for h in md.hist],
+                    [v.copy() for v in md.vm]))
+    (d0, f0, h0, v0), (d1, f1, h1, v1) = out
+    assert max(h[:, 6].max() for h in h0) > 0.3  # well into plastic flow
+    assert np.abs(d0 - d1).max() < 5e-10 * np.abs(d0).max()
+    assert np.abs(f0 - f1).max() < 5e-10 * np.abs(f0).max()
+    for a, b, va, vb in zip(h0, h1, v0, v1):
+        assert np.abs(a - b).max() < 5e-10 * np.abs(a).max()
+        assert np.abs(va - vb).max() < 5e-9 * va.max()
+
+
+# -- the stable step between estimates (issue 12) -------------------------------------
+
+@pytest.mark.parametrize("model", ["fe", "coupled", "mf"])
+def test_taylor_bar_step_never_exceeds_stable_step(model):
+    """Taylor bar, coarse level, 20 us (the impact, where the stable step falls
+    from 0.094 to 0.057 us): every 10 steps a separate Lanczos estimate (40
+    products, tol 1e-3, its own warm start) of the current state; the step in
+    use never exceeds 0.93 of it (safety 0.9; measured 0.900-0.904, the
+    previous every-10-steps edge-strain policy 0.964-0.994 over 80 us), with
+    fewer than 40 estimates (measured 15-16; previously 33-34)."""
+    tb, (m, bases, md) = _taylor(model)
+    shadow = []
+    ritz = [None]
+    count = [0]
+    contact = md._contact_forces
+
+    def check(t, dt):  # called once per step, at the new state
+        count[0] += 1
+        if count[0] % 10 == 0:
+            keep = md._ritz, md._stable_info
+            md._ritz = ritz[0]
+            shadow.append((t, md.stable_time_step(maxiter=40, tol=1e-3)))
+            ritz[0] = md._ritz
+            md._ritz, md._stable_info = keep
+        return contact(t, dt)
+    md._contact_forces = check
+    r = md.run(20e-6, progress=False, record_every=1)
+    sh = np.array(shadow)
+    used = np.interp(sh[:, 0], r.time[1:], r.dt[:-1])  # the step into each state
+    assert sh[:, 1].min() < 0.7 * sh[0, 1]  # the stable step did fall
+    assert (used / sh[:, 1]).max() <= 0.93
+    assert max(md._follower.used_ratio) <= 0.93
+    assert len(r.stable_dt) < 40
+
+
+def test_fixed_dt_stopped_when_the_stable_step_falls():
+    """A fixed dt that is safe at the start but not after the impact: the run
+    re-estimates as the predicted stable step falls below dt and stops with
+    SimulationError before the step is exceeded."""
+    tb, (m, bases, md) = _taylor("fe")
+    dt = 0.95 * md.stable_time_step()
+    with pytest.raises(SimulationError, match="exceeds the re-estimated stable step") as err:
+        md.run(20e-6, dt=dt, progress=False)
+    assert err.value.time < 20e-6
+    assert err.value.result.energy["balance"].max() < 1e-3  # stopped while stable
+
+
+@pytest.mark.parametrize("mat", [J2Plasticity(1e3, 0.3, 5.0), J2Plasticity(1e3, 0.3, 1e9),
+                                 LinearElastic(1e3, 0.3), NeoHookean(1e3, 0.3),
+                                 StVenantKirchhoff(1e3, 0.3)], ids=repr)
+def test_frequency_proxy_under_homogeneous_deformation(mat):
+    """A block of 27 hexahedra stretched homogeneously in 30 increments
+    (isochoric to 0.7 and 1.3, uniaxial strain to 0.8 and 1.2 in z): the step
+    the cells' frequency proxies predict against a Lanczos estimate of the
+    deformed state: never above it by more than 5% (measured: J2 0.93-1.04,
+    the largest for 20% elastic uniaxial compression; neo-Hooke 0.81-0.91 and
+    St. Venant-Kirchhoff 0.87-0.95, conservative); linear elasticity, whose
+    total-Lagrangian stiffness is constant, predicts no change."""
+    from skfem_meshfree.explicit.stable import StepFollower
+    m = skfem.MeshHex.init_tensor(*[np.linspace(0, 1, 4)] * 3)
+    for send, iso in ((0.7, True), (1.3, True), (0.8, False), (1.2, False)):
+        md = Model([skfem.Basis(m, vec("hex"), intorder=3)], material=mat, density=1.0)
+        f = np.zeros((md.nnodes, 3))
+        md._fint(md.d, f, False, monitor=True)
+        dt0 = md.stable_time_step()
+        fol = StepFollower(dt0, 0.9, 0.5, 10 ** 9)
+        fol.calibrate(md._omega)
+        for k in range(1, 31):
+            s = 1 + (send - 1) * k / 30
+            lat = s ** -0.5 if iso else 1.0
+            md.d = np.c_[(lat - 1) * m.p[0], (lat - 1) * m.p[1], (s - 1) * m.p[2]]
+            md._fint(md.d, f, False, monitor=True)
+        pred, true = fol.factor(md._omega), md.stable_time_step() / dt0
+        assert pred <= 1.05 * true
+        if mat.kind == LinearElastic.kind:
+            assert pred == 1.0 and abs(true - 1) < 1e-3
+        if mat.plastic and mat.yield_stress < 10 and iso and send < 1:
+            assert pred > 0.9 * true  # follows the fall, 0.70 against 0.75

@@ -65,6 +65,7 @@ def test_layout_is_read_only_and_the_pattern_cache_lives_in_assembly():
         mf.layout.V = None
     skfem.asm(laplace, mf)
     assert mf.layout in A._PATTERNS and "_pattern" not in vars(mf)
+    gc.collect()  # bases of earlier tests held only by reference cycles
     n = len(A._PATTERNS)
     del mf
     gc.collect()

@@ -34,17 +34,31 @@ import math
 import numba
 import numpy as np
 
-from .materials import NSCRATCH, inv_transpose, plane_stress_update, point_stress
+from .materials import (
+    NSCRATCH,
+    cofactor,
+    frequency_proxy,
+    inv_transpose,
+    plane_stress_update,
+    point_stress,
+    solid_stress_update,
+    sym_eig3_max,
+)
 
 
 @numba.njit(cache=True)
-def internal_force(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f):
+def internal_force(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
+                   gamma=None, omega=None):
     """Add the internal force of one point table to ``f`` (nnodes, dim).
 
     ``u`` (nnodes, dim) are the coefficients (displacements), ``hist``
     (npoints, NHIST) and ``vm`` (npoints,) the history and von Mises stress of
-    the points (written unless ``probe``).  Returns -1, or the first point
-    where :math:`\\det F \\le 0` or is not finite (nothing is scattered then).
+    the points (written unless ``probe``).  With ``gamma`` (:func:`gamma_table`)
+    and ``omega`` (ncells,), ``omega`` receives each cell's frequency proxy, the
+    largest eigenvalue of the mean of its points'
+    :func:`~.materials.frequency_proxy` (unless ``probe``; for the stable step
+    between estimates).  Returns -1, or the first point where
+    :math:`\\det F \\le 0` or is not finite (nothing is scattered then).
     """
     dim = grad.shape[1]
     npts = len(dx)
@@ -59,6 +73,7 @@ def internal_force(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
     for e in range(ng):
         vol = 0.0
         jv = 0.0
+        o0 = o1 = o2 = o3 = o4 = o5 = 0.0
         for q in range(nq):
             g = e * nq + q
             F = Fq[q]
@@ -80,6 +95,16 @@ def internal_force(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
             Jq[q] = J
             vol += dx[g]
             jv += J * dx[g]
+            if omega is not None and not probe:
+                g00, g11, g22, g01, g12, g02 = _gamma6(gamma, g, dim)
+                m00, m11, m22, m01, m12, m02 = frequency_proxy(
+                    kind, prm, F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2], F[2, 0],
+                    F[2, 1], F[2, 2], J, g00, g11, g22, g01, g12, g02)
+                w = dx[g]
+                o0, o1, o2 = o0 + w * m00, o1 + w * m11, o2 + w * m22
+                o3, o4, o5 = o3 + w * m01, o4 + w * m12, o5 + w * m02
+        if omega is not None and not probe:
+            omega[e] = sym_eig3_max(o0, o1, o2, o3, o4, o5) / vol if vol > 0.0 else 0.0
         if fbar:
             Jbar = jv / vol if vol > 0.0 else 1.0
             ssum = 0.0
@@ -154,7 +179,8 @@ def deformation_gradients(u, ptr, nodes, grad, npts):
 
 
 @numba.njit(cache=True)
-def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f):
+def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
+                         gamma=None, omega=None):
     """:func:`internal_force` for plane strain, with scalar stress updates
     (:func:`~.materials.plane_stress_update`): the 2D hot path."""
     npts = len(dx)
@@ -165,6 +191,7 @@ def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar,
     for e in range(ng):
         vol = 0.0
         jv = 0.0
+        o0 = o1 = o3 = 0.0
         for q in range(nq):
             g = e * nq + q
             a, b, c, d = 1.0, 0.0, 0.0, 1.0
@@ -183,6 +210,15 @@ def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar,
             Jq[q] = J
             vol += dx[g]
             jv += J * dx[g]
+            if omega is not None and not probe:
+                m00, m11, _, m01, _, _ = frequency_proxy(
+                    kind, prm, a, b, 0.0, c, d, 0.0, 0.0, 0.0, 1.0, J, gamma[g, 0],
+                    gamma[g, 1], 0.0, gamma[g, 2], 0.0, 0.0)
+                w = dx[g]
+                o0, o1, o3 = o0 + w * m00, o1 + w * m11, o3 + w * m01
+        if omega is not None and not probe:  # the largest eigenvalue of the 2 x 2 mean
+            hm, hd = 0.5 * (o0 + o1), 0.5 * (o0 - o1)
+            omega[e] = (hm + math.sqrt(hd * hd + o3 * o3)) / vol if vol > 0.0 else 0.0
         if fbar:
             Jbar = jv / vol if vol > 0.0 else 1.0
             ssum = 0.0
@@ -225,3 +261,159 @@ def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar,
                 f[n, 0] += p00 * gx + p01 * gy
                 f[n, 1] += p10 * gx + p11 * gy
     return -1
+
+
+@numba.njit(cache=True, fastmath={"contract"})
+def internal_force_solid(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
+                         gamma=None, omega=None):
+    """:func:`internal_force` in 3D, with scalar stress updates
+    (:func:`~.materials.solid_stress_update`, closed-form eigenvalues for J2):
+    the 3D hot path.  Compiled with fused multiply-adds (``fastmath`` contract
+    only: no reassociation), which take 30% off the gather and scatter of
+    meshfree points (72 nodes each at the Taylor bar's finest level)."""
+    npts = len(dx)
+    ng = npts // nq
+    Fq = np.empty((nq, 9))
+    Pq = np.empty((nq, 9))
+    Cq = np.empty((nq, 9))
+    Jq = np.empty(nq)
+    third = 1.0 / 3.0
+    for e in range(ng):
+        vol = 0.0
+        jv = 0.0
+        o0 = o1 = o2 = o3 = o4 = o5 = 0.0
+        for q in range(nq):
+            g = e * nq + q
+            f00, f01, f02 = 1.0, 0.0, 0.0
+            f10, f11, f12 = 0.0, 1.0, 0.0
+            f20, f21, f22 = 0.0, 0.0, 1.0
+            for p in range(ptr[g], ptr[g + 1]):
+                n = nodes[p]
+                gx, gy, gz = grad[p, 0], grad[p, 1], grad[p, 2]
+                ux, uy, uz = u[n, 0], u[n, 1], u[n, 2]
+                f00 += ux * gx
+                f01 += ux * gy
+                f02 += ux * gz
+                f10 += uy * gx
+                f11 += uy * gy
+                f12 += uy * gz
+                f20 += uz * gx
+                f21 += uz * gy
+                f22 += uz * gz
+            c00, c01, c02, c10, c11, c12, c20, c21, c22 = cofactor(
+                f00, f01, f02, f10, f11, f12, f20, f21, f22)
+            J = f00 * c00 + f01 * c01 + f02 * c02
+            if not (J > 0.0 and J < np.inf):
+                return g
+            Fq[q, 0], Fq[q, 1], Fq[q, 2] = f00, f01, f02
+            Fq[q, 3], Fq[q, 4], Fq[q, 5] = f10, f11, f12
+            Fq[q, 6], Fq[q, 7], Fq[q, 8] = f20, f21, f22
+            Cq[q, 0], Cq[q, 1], Cq[q, 2] = c00, c01, c02
+            Cq[q, 3], Cq[q, 4], Cq[q, 5] = c10, c11, c12
+            Cq[q, 6], Cq[q, 7], Cq[q, 8] = c20, c21, c22
+            Jq[q] = J
+            vol += dx[g]
+            jv += J * dx[g]
+            if omega is not None and not probe:
+                m00, m11, m22, m01, m12, m02 = frequency_proxy(
+                    kind, prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, gamma[g, 0],
+                    gamma[g, 1], gamma[g, 2], gamma[g, 3], gamma[g, 4], gamma[g, 5])
+                w = dx[g]
+                o0, o1, o2 = o0 + w * m00, o1 + w * m11, o2 + w * m22
+                o3, o4, o5 = o3 + w * m01, o4 + w * m12, o5 + w * m02
+        if omega is not None and not probe:
+            omega[e] = sym_eig3_max(o0, o1, o2, o3, o4, o5) / vol if vol > 0.0 else 0.0
+        if fbar:
+            Jbar = jv / vol if vol > 0.0 else 1.0
+            ssum = 0.0
+            for q in range(nq):
+                g = e * nq + q
+                J = Jq[q]
+                al = np.cbrt(Jbar / J)
+                f00, f01, f02 = Fq[q, 0], Fq[q, 1], Fq[q, 2]
+                f10, f11, f12 = Fq[q, 3], Fq[q, 4], Fq[q, 5]
+                f20, f21, f22 = Fq[q, 6], Fq[q, 7], Fq[q, 8]
+                (p00, p01, p02, p10, p11, p12, p20, p21, p22, v) = solid_stress_update(
+                    kind, prm, al * f00, al * f01, al * f02, al * f10, al * f11, al * f12,
+                    al * f20, al * f21, al * f22, Jbar, hist, g, probe)
+                if not probe:
+                    vm[g] = v
+                s = third * al * (p00 * f00 + p01 * f01 + p02 * f02 + p10 * f10 + p11 * f11
+                                  + p12 * f12 + p20 * f20 + p21 * f21 + p22 * f22)
+                ssum += s * dx[g]
+                sj = s / J  # s F^{-T} = (s / J) cof F
+                Pq[q, 0] = al * p00 - sj * Cq[q, 0]
+                Pq[q, 1] = al * p01 - sj * Cq[q, 1]
+                Pq[q, 2] = al * p02 - sj * Cq[q, 2]
+                Pq[q, 3] = al * p10 - sj * Cq[q, 3]
+                Pq[q, 4] = al * p11 - sj * Cq[q, 4]
+                Pq[q, 5] = al * p12 - sj * Cq[q, 5]
+                Pq[q, 6] = al * p20 - sj * Cq[q, 6]
+                Pq[q, 7] = al * p21 - sj * Cq[q, 7]
+                Pq[q, 8] = al * p22 - sj * Cq[q, 8]
+            coef = ssum / (Jbar * vol) if vol > 0.0 else 0.0
+            for q in range(nq):  # + coef J F^{-T} = coef cof F
+                for i in range(9):
+                    Pq[q, i] += coef * Cq[q, i]
+        else:
+            for q in range(nq):
+                g = e * nq + q
+                (p00, p01, p02, p10, p11, p12, p20, p21, p22, v) = solid_stress_update(
+                    kind, prm, Fq[q, 0], Fq[q, 1], Fq[q, 2], Fq[q, 3], Fq[q, 4], Fq[q, 5],
+                    Fq[q, 6], Fq[q, 7], Fq[q, 8], Jq[q], hist, g, probe)
+                if not probe:
+                    vm[g] = v
+                Pq[q, 0], Pq[q, 1], Pq[q, 2] = p00, p01, p02
+                Pq[q, 3], Pq[q, 4], Pq[q, 5] = p10, p11, p12
+                Pq[q, 6], Pq[q, 7], Pq[q, 8] = p20, p21, p22
+        for q in range(nq):
+            g = e * nq + q
+            w = dx[g]
+            p00, p01, p02 = Pq[q, 0] * w, Pq[q, 1] * w, Pq[q, 2] * w
+            p10, p11, p12 = Pq[q, 3] * w, Pq[q, 4] * w, Pq[q, 5] * w
+            p20, p21, p22 = Pq[q, 6] * w, Pq[q, 7] * w, Pq[q, 8] * w
+            for p in range(ptr[g], ptr[g + 1]):
+                n = nodes[p]
+                gx, gy, gz = grad[p, 0], grad[p, 1], grad[p, 2]
+                f[n, 0] += p00 * gx + p01 * gy + p02 * gz
+                f[n, 1] += p10 * gx + p11 * gy + p12 * gz
+                f[n, 2] += p20 * gx + p21 * gy + p22 * gz
+    return -1
+
+
+@numba.njit(cache=True, inline="always")
+def _gamma6(gamma, g, dim):
+    """The (xx, yy, zz, xy, yz, xz) components of a :func:`gamma_table` row."""
+    if dim == 1:
+        return gamma[g, 0], 0.0, 0.0, 0.0, 0.0, 0.0
+    if dim == 2:
+        return gamma[g, 0], gamma[g, 1], 0.0, gamma[g, 2], 0.0, 0.0
+    return gamma[g, 0], gamma[g, 1], gamma[g, 2], gamma[g, 3], gamma[g, 4], gamma[g, 5]
+
+
+@numba.njit(cache=True)
+def gamma_table(ptr, grad):
+    r""":math:`\Gamma_g = \sum_J \nabla_X\Psi_J \nabla_X\Psi_J^T` per point, the
+    symmetric components (1D: xx; 2D: xx, yy, xy; 3D: xx, yy, zz, xy, yz, xz)."""
+    npts = len(ptr) - 1
+    dim = grad.shape[1]
+    ncomp = 1 if dim == 1 else (3 if dim == 2 else 6)
+    out = np.zeros((npts, ncomp))
+    for g in range(npts):
+        for p in range(ptr[g], ptr[g + 1]):
+            if dim == 1:
+                out[g, 0] += grad[p, 0] * grad[p, 0]
+            elif dim == 2:
+                gx, gy = grad[p, 0], grad[p, 1]
+                out[g, 0] += gx * gx
+                out[g, 1] += gy * gy
+                out[g, 2] += gx * gy
+            else:
+                gx, gy, gz = grad[p, 0], grad[p, 1], grad[p, 2]
+                out[g, 0] += gx * gx
+                out[g, 1] += gy * gy
+                out[g, 2] += gz * gz
+                out[g, 3] += gx * gy
+                out[g, 4] += gy * gz
+                out[g, 5] += gx * gz
+    return out

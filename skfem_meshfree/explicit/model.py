@@ -38,10 +38,10 @@ from scipy.sparse.linalg import splu
 from skfem import ElementVector
 
 from ..tables import point_table
-from .force import internal_force, internal_force_plane
+from .force import gamma_table, internal_force, internal_force_plane, internal_force_solid
 from .materials import Material, initial_history
 from .output import OutputWriter
-from .stable import lanczos_max
+from .stable import StepFollower, lanczos_max
 
 logger = logging.getLogger(__name__)
 
@@ -425,13 +425,19 @@ class Model:
         self._fint(d, f, probe)
         return f
 
-    def _fint(self, d, f, probe, t=None):
+    def _fint(self, d, f, probe, t=None, monitor=False):
+        """Internal force into f; with ``monitor`` also each cell's frequency
+        proxy into ``self._omega`` (:class:`.stable.StepFollower`)."""
         d = np.ascontiguousarray(d)
-        kernel = internal_force_plane if self.dim == 2 else internal_force
+        kernel = {2: internal_force_plane, 3: internal_force_solid}.get(self.dim,
+                                                                        internal_force)
+        if monitor and getattr(self, "_gamma", None) is None:
+            self._gamma = [gamma_table(tb.ptr, tb.grad) for tb in self.tables]
+            self._omega = [np.zeros(tb.npoints // tb.nq) for tb in self.tables]
         for z, (tb, mt) in enumerate(zip(self.tables, self.materials)):
-            bad = kernel(d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind,
-                                 self.params[z], self.hist[z], self.vm[z], self.fbar[z],
-                                 probe, f)
+            args = (d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind, self.params[z],
+                    self.hist[z], self.vm[z], self.fbar[z], probe, f)
+            bad = kernel(*args, self._gamma[z], self._omega[z]) if monitor else kernel(*args)
             if bad >= 0:
                 kind = "FE element" if not hasattr(self.bases[z], "particles") else \
                     "meshfree zone (map folding) at element"
@@ -502,9 +508,15 @@ class Model:
 
     # -- stable step -------------------------------------------------------------
 
-    def stable_time_step(self, maxiter=40, tol=1e-3):
+    def stable_time_step(self, maxiter=40, tol=1e-3, f0=None, focus=None):
         r"""Critical step :math:`2/\sqrt{\lambda_{max}(M^{-1}K)}` at the current
-        state, no safety factor (:mod:`.stable`)."""
+        state, no safety factor (:mod:`.stable`).  ``f0``: the internal force
+        at the current state, if known (the run passes the one of its step:
+        after the step's history update it equals the probe-mode force).
+        ``focus`` (nnodes,): weights of a random part added to the warm start
+        (the run passes the cells whose frequency proxy has grown most), so
+        that a new critical mode away from the last Ritz vector is in the
+        Krylov space from the start."""
         free = self.active[:, None] & ~self.fixed
         nfree = int(free.sum())
         if nfree == 0:
@@ -512,7 +524,8 @@ class Model:
         ext = np.ptp(self.mesh.p, axis=1).max()
         d0 = self.d.copy()
 
-        f0 = self.internal_force(d0)
+        if f0 is None:
+            f0 = self.internal_force(d0)
 
         def apply_K(v):  # forward difference: one force evaluation per product
             vv = np.zeros((self.nnodes, self.dim))
@@ -544,7 +557,15 @@ class Model:
         rng = np.random.default_rng(0)
         v0 = rng.standard_normal(nfree)
         if self._ritz is not None and len(self._ritz) == nfree:
-            v0 = self._ritz + 0.1 * np.abs(self._ritz).max() * v0
+            v1 = self._ritz + 0.1 * np.abs(self._ritz).max() * v0
+            if focus is not None:
+                w = np.broadcast_to(np.asarray(focus, dtype=np.float64)[:, None],
+                                    free.shape)[free] * rng.standard_normal(nfree)
+                nw = np.sqrt(np.sum(w * mass_apply(w)))  # not BLAS: see .stable
+                nr = np.sqrt(np.sum(v1 * mass_apply(v1)))
+                if nw > 0:
+                    v1 = v1 + (nr / nw) * w  # as much again, on the hot cells
+            v0 = v1
         lam, vec, info = lanczos_max(apply_K, mass_apply, mass_solve, v0, maxiter, tol)
         self._ritz = vec
         self._stable_info = info
@@ -564,7 +585,7 @@ class Model:
 
     def run(self, t_end, dt=None, safety=0.9, record=None, record_every=1, output=None,
             output_every=None, progress=True, unsafe_dt=False, reestimate_every=500,
-            reestimate_strain=0.02,
+            reestimate_strain=0.1,
             energy_tolerance=0.1, max_steps=None):
         r"""Advance the model from its current time to ``t_end``.
 
@@ -573,9 +594,9 @@ class Model:
         t_end : float
         dt : float, optional
             Fixed step; default ``safety`` times the stable step, re-estimated
-            every ``reestimate_every`` steps.  A ``dt`` above the stable step
-            (at the start or at a re-estimate) is refused with ``ValueError``
-            / :class:`SimulationError` unless ``unsafe_dt=True``.
+            as the mesh deforms (see ``reestimate_strain``).  A ``dt`` above
+            the stable step (at the start or at a re-estimate) is refused with
+            ``ValueError`` / :class:`SimulationError` unless ``unsafe_dt=True``.
         safety : float
             Factor on the stable step (0 < safety <= 1).
         record : dict, optional
@@ -590,13 +611,19 @@ class Model:
         progress : bool
             A tqdm progress bar with time, step and energy balance.
         reestimate_every : int
-            Most steps between stable-step estimates.  An estimate is also
-            made as soon as the strain of any mesh edge has changed by more
-            than ``reestimate_strain`` since the last one (checked every 10
-            steps; rigid motion does not count), so fast deformation gets
-            fresh estimates and slow runs pay for few.
-        reestimate_strain : float
-            See ``reestimate_every``.
+            Most steps between stable-step estimates.
+        reestimate_strain : float or None
+            Between estimates the stable step is predicted every step from
+            each cell's frequency proxy (returned by the force kernels:
+            :class:`.stable.StepFollower`; for J2 the inverse squared current
+            size of the cell's points).  With ``dt=None`` the step is
+            ``safety`` times the prediction, so it shrinks as the critical
+            cells are compressed; a new estimate is made once the prediction
+            has fallen by this fraction since the last one (about the
+            compressive strain of the critical cell), and, with a given
+            ``dt``, as soon as ``dt`` exceeds the prediction (a ``dt`` above
+            the new estimate stops the run).  ``None`` (or ``inf``): no
+            prediction, estimates every ``reestimate_every`` steps only.
         energy_tolerance : float or None
             Stop with :class:`SimulationError` when the energy balance error
             exceeds it (once the energies are above round-off).
@@ -709,14 +736,17 @@ class Model:
         vfull = self.vel.copy()
         emax = 0.0
         nn, dim = self.nnodes, self.dim
-        d_est = self.d.copy()
+        follow = StepFollower(dt_crit, safety, reestimate_strain, reestimate_every)
+        self._follower = follow
         fix = np.concatenate([pr.node * dim + pr.comp for pr in self.prescribed]
                              ) if self.prescribed else np.zeros(0, dtype=np.int64)
         zeros = np.zeros((nn, dim))
         try:
             # initial accelerations and half-step velocities
             fi = np.zeros((nn, dim))
-            self._fint(self.d, fi, False)
+            self._fint(self.d, fi, False, monitor=follow.monitor)
+            if follow.monitor:
+                follow.calibrate(self._omega)
             fc = self._contact_forces(self.t, step)
             fe = self._fext(self.t)
             a = self._accelerations(fi, fe, fc)
@@ -744,23 +774,32 @@ class Model:
                 self.t += step_now
                 nstep += 1
                 fi_new[:] = 0.0
-                self._fint(self.d, fi_new, False, self.t)
+                self._fint(self.d, fi_new, False, self.t, monitor=follow.monitor)
                 fe_new = self._fext(self.t) if self.loads else zeros
-                # next step size
-                if nstep % reestimate_every == 0 or (
-                        nstep % 10 == 0 and self._edge_strain(d_est) > reestimate_strain):
-                    d_est = self.d.copy()
+                # next step size: the last estimate times the factor the cells'
+                # frequency proxies predict, a new estimate once it has fallen by
+                # reestimate_strain (.stable.StepFollower)
+                factor = follow.factor(self._omega) if follow.monitor else 1.0
+                if follow.due(factor, nstep, step, auto):
                     # warm re-estimates: a short Krylov space; theta + rho stays an
-                    # upper bound of lambda_max, the step at most 0.5% smaller
-                    dt_crit = self.stable_time_step(maxiter=15, tol=1e-2)
+                    # upper bound of lambda_max, the step at most 0.5% smaller; the
+                    # force of this step is the probe force at this state
+                    focus = follow.focus(self._omega, self.mesh.t,
+                                         [tb.cell[::tb.nq] for tb in self.tables],
+                                         nn) if follow.monitor else None
+                    dt_crit = self.stable_time_step(maxiter=15, tol=1e-2, f0=fi_new,
+                                                    focus=focus)
                     stable.append((self.t, nstep, dt_crit))
-                    if auto:
-                        step = safety * dt_crit
-                    elif step > dt_crit and not unsafe_dt:
+                    follow.estimated(dt_crit, nstep, step_now,
+                                     self._omega if follow.monitor else None)
+                    factor = 1.0
+                    if not auto and step > dt_crit and not unsafe_dt:
                         raise SimulationError(
                             f"dt={step:.4g} exceeds the re-estimated stable step "
                             f"{dt_crit:.4g} at t = {self.t:.6g}; use dt=None (follows the "
                             "estimate) or a smaller dt.", time=self.t)
+                if auto:
+                    step = safety * follow.dt_est * factor
                 fc_new = self._contact_forces(self.t, step) if self.contacts else zeros
                 a = self._accelerations(fi_new, fe_new, fc_new)
                 step_next = next_step(self.t)
@@ -832,18 +871,6 @@ class Model:
         logger.info("run: %d steps to t = %.6g in %.2f s, final energy balance %.2e",
                     nstep, self.t, res.wall_time, res.energy["balance"][-1])
         return res
-
-    def _edge_strain(self, d_ref):
-        """Largest change of edge strain since the coefficients ``d_ref``
-        (nodal coefficients: exact at FE-type nodes, a proxy at particles)."""
-        if getattr(self, "_edges", None) is None:
-            mesh = self.mesh
-            e = mesh.t[:2] if self.dim == 1 else (mesh.facets if self.dim == 2 else mesh.edges)
-            self._edges = np.ascontiguousarray(e)
-            self._edge_len = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
-        dd = self.d - d_ref
-        de = dd[self._edges[0]] - dd[self._edges[1]]
-        return float((np.sqrt((de * de).sum(axis=1)) / self._edge_len).max())
 
     # -- contact hooks (rigid tools, :mod:`.contact`) ------------------------------
 

@@ -82,22 +82,34 @@ class IntegrationPoints:
     smoothing: Smoothing | None = None
 
 
-def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points=2):
+#: Schemes whose points belong to one cell each, so that a zone's points can be
+#: built for blocks of cells (:mod:`skfem_meshfree.blocks`); SCNI's nodal cells
+#: span several elements.
+CELLWISE = ("gauss", "lbi")
+
+
+def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points=2,
+                       tind=None):
     """Integration points of ``zone`` (a :class:`~skfem_meshfree.zones.Zone`)
     for the named scheme.
 
     ``rule`` is the reference Gauss rule ``(X, W)`` of ``"gauss"``;
     ``intorder`` is only checked (it applies to ``"gauss"`` alone);
-    ``segment_points`` is the smoothed schemes' rule per cell side.
+    ``segment_points`` is the smoothed schemes' rule per cell side;
+    ``tind``, a subset of the zone's cells (schemes in :data:`CELLWISE`
+    only), restricts the points to those cells.
     """
+    if tind is not None and scheme not in CELLWISE:
+        raise ValueError(f"integration={scheme!r} cannot be built for a subset of the "
+                         f"zone's cells; only {CELLWISE} can.")
     if scheme == "gauss":
         from .gauss import gauss_points
-        return gauss_points(zone, *rule)
+        return gauss_points(zone, *rule, tind=tind)
     if scheme in ("scni", "lbi"):
         if intorder is not None:
             raise ValueError(f"intorder applies to integration='gauss' only; "
                              f"integration={scheme!r} has a fixed rule.")
-        if len(zone.tind) == 0:  # an empty zone: no points at all
+        if len(zone.tind if tind is None else tind) == 0:  # no cells: no points
             dim = zone.dim
             return IntegrationPoints(X=np.zeros((dim, 1)), W=np.ones(1),
                                      x=np.zeros((0, dim)), dx=np.zeros((0, 1)),
@@ -105,7 +117,7 @@ def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points
                                      cells=np.zeros(0, dtype=np.int64))
         if scheme == "lbi":
             from .lbi import lbi_points
-            return lbi_points(zone, segment_points)
+            return lbi_points(zone, segment_points, tind)
         from .scni import scni_points
         return scni_points(zone, segment_points)
     raise ValueError(f"integration={scheme!r}; use one of {SCHEMES}.")

@@ -47,9 +47,13 @@ def boundary_points(pieces):
     return pieces.xb.reshape(-1, dim), np.repeat(pieces.owner, nqb), lb
 
 
-def lbi_points(zone, segment_points=2):
-    """Integration points of ``integration="lbi"`` on a zone."""
-    mesh, tind = zone.mesh, zone.tind
+def lbi_points(zone, segment_points=2, tind=None):
+    """Integration points of ``integration="lbi"`` on the zone cells ``tind``
+    (default all).  Sub-faces shared with cells outside ``tind`` are built
+    from the same canonical corners, so blocks of cells telescope like the
+    whole zone."""
+    mesh = zone.mesh
+    tind = zone.tind if tind is None else np.asarray(tind, dtype=np.int64)
     P = zone_pieces(mesh, tind, segment_points)
     X, W = _low_order_rule(mesh)
     ref = mesh.init_refdom().p  # (dim, nv) reference vertices
@@ -61,7 +65,7 @@ def lbi_points(zone, segment_points=2):
                            "each vertex sub-cell.")
     ne = len(tind)
     piece = (np.arange(ne)[:, None] * nv + k_of_q[None, :]).ravel()
-    x, local = cell_points(zone, X)
+    x, local = cell_points(zone, X, tind)
     dx = P.vol[piece].reshape(ne, X.shape[1])
     xb, cb, lb = boundary_points(P)
     ptr, idx, nw = cell_entries(P, piece)

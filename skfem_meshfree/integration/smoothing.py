@@ -182,36 +182,70 @@ def pieces_1d(mesh, tind):
                    L[:, None, None])
 
 
+@numba.njit(cache=True, nogil=True)
+def _sides_2d(p, t):
+    """Start point A, direction B - A and outward sign of the four sides of
+    every piece (e, k) of 2D cells ``t`` (nv, ne), rows ``(e * nv + k) * 4 + j``:
+    j = 0, 1 the halves of edges (k, k+1) and (k-1, k) from vertex k to their
+    (canonical) midpoints, j = 2, 3 from those midpoints to the cell's centre
+    (the vertex mean: the centroid of a triangle, the bilinear centre of a
+    quadrilateral).  The sign is +1 where the side's normal rot(B - A) points
+    out of the piece (away from the mean of its four corners)."""
+    nv, ne = t.shape
+    A = np.empty((ne * nv * 4, 2))
+    D = np.empty((ne * nv * 4, 2))
+    S = np.empty(ne * nv * 4)
+    c = np.empty(2)
+    mn = np.empty(2)
+    mp = np.empty(2)
+    pc = np.empty(2)
+    B = np.empty(2)
+    for e in range(ne):
+        for i in range(2):
+            acc = p[i, t[0, e]]
+            for k in range(1, nv):
+                acc += p[i, t[k, e]]
+            c[i] = acc / nv
+        for k in range(nv):
+            v, vn, vp = t[k, e], t[(k + 1) % nv, e], t[(k - 1 + nv) % nv, e]
+            for i in range(2):
+                mn[i] = 0.5 * (p[i, min(v, vn)] + p[i, max(v, vn)])
+                mp[i] = 0.5 * (p[i, min(v, vp)] + p[i, max(v, vp)])
+                pc[i] = (p[i, v] + mn[i] + c[i] + mp[i]) / 4
+            r = (e * nv + k) * 4
+            for j in range(4):
+                for i in range(2):
+                    a = p[i, v] if j < 2 else (mn[i] if j == 2 else mp[i])
+                    b = mn[i] if j == 0 else (mp[i] if j == 1 else c[i])
+                    A[r + j, i] = a
+                    D[r + j, i] = b - a
+                    B[i] = b
+                out = (((A[r + j, 0] + B[0]) / 2 - pc[0]) * D[r + j, 1]
+                       + ((A[r + j, 1] + B[1]) / 2 - pc[1]) * -D[r + j, 0])
+                S[r + j] = 1.0 if out > 0 else -1.0
+    return A, D, S
+
+
 def pieces_2d(mesh, tind, segment_points=2):
     G = segment_rule(segment_points)
     p = mesh.p
     t = mesh.t[:, tind]
     nv, ne = t.shape
     nf = 4
-    center = p[:, t].mean(axis=1).T  # (ne, 2): centroid; bilinear centre for quads
     ref = mesh.init_refdom().p  # (2, nv): reference vertices
     rc = ref.mean(axis=1)
     # the sides of piece (e, k), in order: halves of edges (k, k+1) and (k-1, k)
     # at vertex k, then the internal sides from those edge midpoints to the centre
-    A = np.empty((ne, nv, nf, 2))
-    B = np.empty((ne, nv, nf, 2))
     RA = np.empty((nv, nf, 2))
     RB = np.empty((nv, nf, 2))
-    pc = np.empty((ne, nv, 2))
     for k in range(nv):
-        v, vn, vp = t[k], t[(k + 1) % nv], t[(k - 1) % nv]
-        pv = p[:, v].T
-        mn, mp = _midpoint(p, v, vn).T, _midpoint(p, v, vp).T
-        pc[:, k] = (pv + mn + center + mp) / 4  # inside the piece
-        rn, rp = 0.5 * (ref[:, k] + ref[:, (k + 1) % nv]), 0.5 * (ref[:, k] + ref[:, (k - 1) % nv])
-        A[:, k, 0], B[:, k, 0], RA[k, 0], RB[k, 0] = pv, mn, ref[:, k], rn
-        A[:, k, 1], B[:, k, 1], RA[k, 1], RB[k, 1] = pv, mp, ref[:, k], rp
-        A[:, k, 2], B[:, k, 2], RA[k, 2], RB[k, 2] = mn, center, rn, rc
-        A[:, k, 3], B[:, k, 3], RA[k, 3], RB[k, 3] = mp, center, rp, rc
-    # outward sign of each side for its piece
-    d = B - A
-    out = (((A + B) / 2 - pc[:, :, None]) * np.stack([d[..., 1], -d[..., 0]], -1)).sum(-1)
-    S = np.where(out > 0, 1.0, -1.0).ravel()
+        rn = 0.5 * (ref[:, k] + ref[:, (k + 1) % nv])
+        rp = 0.5 * (ref[:, k] + ref[:, (k - 1) % nv])
+        RA[k, 0], RB[k, 0] = ref[:, k], rn
+        RA[k, 1], RB[k, 1] = ref[:, k], rp
+        RA[k, 2], RB[k, 2] = rn, rc
+        RA[k, 3], RB[k, 3] = rp, rc
+    A, d, S = _sides_2d(np.ascontiguousarray(p), np.ascontiguousarray(t))
     ik = _edge_keys_2d(mesh, tind)
     if ik is None:  # canonical node keys, matched by sorting
         keys = []
@@ -227,7 +261,7 @@ def pieces_2d(mesh, tind, segment_points=2):
     # quadrature of the distinct sides only (straight lines of the reference
     # element map to the physical sides linearly in the parameter, for
     # triangles and bilinear quads, so the reference points follow the same rule)
-    Au, du = A.reshape(-1, 2)[first], d.reshape(-1, 2)[first]
+    Au, du = A[first], d[first]
     X = Au[:, None, :] + G[None, :, None] * du[:, None, :]
     N = np.broadcast_to((np.stack([du[:, 1], -du[:, 0]], -1) / len(G))[:, None, :],
                         X.shape).copy()
@@ -251,28 +285,47 @@ def _dedup_keys(keys):
     return pos[present], rank[keys]
 
 
+def _compact_ids(ids):
+    """Rank of every id among the distinct ones (ascending), and their number:
+    ``np.unique(ids, return_inverse=True)`` without sorting when the ids span a
+    range of at most a few times their count (a block of cells' facets)."""
+    if ids.size == 0:
+        return ids.copy(), 0
+    lo, hi = int(ids.min()), int(ids.max())
+    if hi - lo > 8 * ids.size:
+        u, inv = np.unique(ids, return_inverse=True)
+        return inv.reshape(ids.shape), len(u)
+    present = np.zeros(hi - lo + 1, dtype=bool)
+    present[ids - lo] = True
+    rank = np.cumsum(present) - 1
+    return rank[ids - lo], int(rank[-1]) + 1
+
+
 def _edge_keys_2d(mesh, tind):
     """Integer keys of the 2D piece sides, in the order pieces_2d lists them
     (per vertex k: the halves of edges (k, k+1) and (k-1, k) at vertex k, then
-    the two internal sides): ``2 f + end`` for the half of facet ``f`` at its
-    ``end`` node, ``2 nfacets + e nv + k`` for internal side k of zone element e.
+    the two internal sides): ``2 f + end`` for the half of facet ``f`` (numbered
+    among the facets of these cells) at its ``end`` node, ``2 nfacets + e nv + k``
+    for internal side k of zone element e.
     None where the mesh's ``t2f`` does not list edge k as (t[k], t[k+1])."""
     t = mesh.t[:, tind]
     nv, ne = t.shape
     t2f = mesh.t2f[:, tind]
     fac = mesh.facets
-    nfac = fac.shape[1]
     for k in range(nv):
         if not np.array_equal(np.sort(fac[:, t2f[k]], axis=0),
                               np.sort(t[[k, (k + 1) % nv]], axis=0)):
             return None
+    # the facets of these cells, numbered from 0 in ascending order (keys stay
+    # small for a block of cells)
+    lf, nfac = _compact_ids(t2f)
     keys = []
     e = np.arange(ne)
     for k in range(nv):
         v = t[k]
         fn, fp = t2f[k], t2f[(k - 1) % nv]
-        keys.append(2 * fn + (fac[1, fn] == v))
-        keys.append(2 * fp + (fac[1, fp] == v))
+        keys.append(2 * lf[k] + (fac[1, fn] == v))
+        keys.append(2 * lf[(k - 1) % nv] + (fac[1, fp] == v))
         keys.append(2 * nfac + e * nv + k)
         keys.append(2 * nfac + e * nv + (k - 1) % nv)
     return np.stack(keys).astype(np.int64)
@@ -288,8 +341,20 @@ def _bilinear_face(C):
             xa = (1 - b) * (C[1] - C[0]) + b * (C[2] - C[3])
             xb = (1 - a) * (C[3] - C[0]) + a * (C[2] - C[1])
             pts.append(x)
-            nws.append(0.25 * np.cross(xa, xb, axis=0))
+            nws.append(0.25 * _cross(xa, xb))
     return np.transpose(np.array(pts), (2, 0, 1)), np.transpose(np.array(nws), (2, 0, 1))
+
+
+def _cross(a, b):
+    """Cross product of (3, n) arrays (what ``np.cross(a, b, axis=0)`` gives,
+    without its per-call overhead: the 3D pieces call it per face of a block)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+#: Reference-cell corners and quadrature of every (cell type, vertex, face) of
+#: :func:`_subhex_pieces`: the same for every block of cells, computed once.
+_REFERENCE_FACES = {}
 
 
 def _subhex_pieces(mesh, tind, faces_of_vertex):
@@ -308,12 +373,18 @@ def _subhex_pieces(mesh, tind, faces_of_vertex):
     ref = mesh.init_refdom().p  # (3, nv)
     nv = t.shape[0]
     keys, xbs, nws, signs, refs = [], [], [], [], []
+    centre = p[:, t].mean(axis=1)
     for k in range(nv):
         v = t[k]
-        pc = 0.5 * (p[:, v] + p[:, t].mean(axis=1))  # inside the piece
-        for kind, data, corners in faces_of_vertex(k):
+        pc = 0.5 * (p[:, v] + centre)  # inside the piece
+        for j, (kind, data, corners) in enumerate(faces_of_vertex(k)):
             C = np.array([c(p, t) for c in corners])  # (4, 3, ne)
-            Cr = np.array([c(ref, np.arange(nv)[:, None]) for c in corners])[:, :, 0]
+            rkey = (type(mesh).__name__, k, j)
+            if rkey not in _REFERENCE_FACES:
+                Cr = np.array([c(ref, np.arange(nv)[:, None]) for c in corners])[:, :, 0]
+                _REFERENCE_FACES[rkey] = _bilinear_face(
+                    np.broadcast_to(Cr[:, :, None], (4, 3, 1)))[0]
+            xr = _REFERENCE_FACES[rkey]
             if kind == 0:
                 fnodes = np.sort(t[list(data)], axis=0)
                 pad = np.zeros((4 - len(data), ne), int)
@@ -322,7 +393,6 @@ def _subhex_pieces(mesh, tind, faces_of_vertex):
                 key = np.c_[np.ones(ne, int), tind, np.full(ne, min(k, data)),
                             np.full(ne, max(k, data)), np.zeros((ne, 2), int)]
             x, nw = _bilinear_face(C)
-            xr, _ = _bilinear_face(np.broadcast_to(Cr[:, :, None], (4, 3, 1)))
             n0 = nw.sum(axis=1).T
             out = np.einsum("dn,dn->n", C.mean(axis=0) - pc, n0)
             keys.append(key)
@@ -426,7 +496,7 @@ def zone_pieces(mesh, tind, segment_points=2):
         f"MeshTet1 and MeshHex1, not {type(mesh).__name__}; use integration='gauss'.")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot, out, base):
     """Distinct nodes seen by value point g and its cell's boundary points, in
     order of appearance: written to ``out[base:]``, numbered in ``slot``;
@@ -449,7 +519,7 @@ def _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot, 
     return c
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr, sidx,
                        snw, vol, nnodes):
     """Values at the points and gradients smoothed over their cells.
