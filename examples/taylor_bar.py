@@ -48,15 +48,51 @@ LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, alon
 WALL_PENALTY = 1.0
 
 
-def quarter_bar(nr, nz):
-    """Hexahedral quarter cylinder: the unit square mapped to the quarter disc
-    (x = u sqrt(1 - v^2/2), y = v sqrt(1 - u^2/2)), extruded along z."""
-    m = skfem.MeshHex.init_tensor(np.linspace(0, 1, nr + 1), np.linspace(0, 1, nr + 1),
-                                  np.linspace(0, L0, nz + 1))
-    u, v, z = m.p
-    x = R0 * u * np.sqrt(1 - v ** 2 / 2)
-    y = R0 * v * np.sqrt(1 - u ** 2 / 2)
-    return skfem.MeshHex(np.array([x, y, z]), m.t)
+#: Cells of the O-grid's inner square and of its outer ring along a radius, by
+#: the cells over the radius (LEVELS): about as many cells per section as the
+#: mapped box's nr x nr (8, 21, 40 against 9, 25, 49).
+OGRID = {3: (2, 1), 5: (3, 2), 7: (4, 3)}
+
+
+def quarter_bar(nr, nz, mesh="box"):
+    """Hexahedral quarter cylinder, extruded along z.
+
+    ``"box"`` (default, the study's mesh): the unit square mapped to the
+    quarter disc (x = u sqrt(1 - v^2/2), y = v sqrt(1 - u^2/2)); its cells at
+    the 45 degree corner are flat (the smallest 0.28 of the mean at level 2).
+    ``"ogrid"``: an inner square of side R0/2 and two curved blocks between its
+    outer sides and the arc (``OGRID`` cells), joined (smallest cell 0.57 of
+    the mean).  Measured with the O-grid at level 1 over 80 us (not yet
+    studied further): FE face radius 7.33 mm (box: 7.44), coupled 7.46 with a
+    ``SupportOverlapWarning`` (isotropic supports span 3.5 node rows across its
+    cells), max effective plastic strain 4.47 and 4.10 (box: 2.87), energy
+    balance with the wall booked 1.8e-3 and 2.0e-3 (box: 3.9e-4, 4.7e-4)."""
+    z = np.linspace(0, L0, nz + 1)
+    if mesh == "box":
+        m = skfem.MeshHex.init_tensor(np.linspace(0, 1, nr + 1), np.linspace(0, 1, nr + 1), z)
+        u, v, zz = m.p
+        x = R0 * u * np.sqrt(1 - v ** 2 / 2)
+        y = R0 * v * np.sqrt(1 - u ** 2 / 2)
+        return skfem.MeshHex(np.array([x, y, zz]), m.t)
+    nc, nring = OGRID[nr]
+    s = 0.5 * R0
+
+    def block(nu, nv, f):
+        m = skfem.MeshHex.init_tensor(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), z)
+        u, v, zz = m.p
+        x, y = f(u, v)
+        return skfem.MeshHex(np.array([x, y, zz]), m.t)
+
+    def ring(u, v, inner, theta):  # from a side of the square out to the arc
+        (x0, y0), th = inner(v), theta(v)
+        return (1 - u) * x0 + u * R0 * np.cos(th), (1 - u) * y0 + u * R0 * np.sin(th)
+
+    square = block(nc, nc, lambda u, v: (s * u, s * v))
+    right = block(nring, nc, lambda u, v: ring(u, v, lambda v: (s + 0 * v, s * v),
+                                               lambda v: v * np.pi / 4))
+    top = block(nring, nc, lambda u, v: ring(u, v, lambda v: (s * (1 - v), s + 0 * v),
+                                             lambda v: np.pi / 4 * (1 + v)))
+    return square + right + top
 
 
 def build(level, model):

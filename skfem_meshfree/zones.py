@@ -60,28 +60,36 @@ class SupportOverlapWarning(UserWarning):
     """
 
 
+def _node_mask(mesh, cells):
+    """Boolean mask over the mesh's nodes: the nodes of ``cells`` (indices or
+    a mask over the elements); a mask, not ``np.unique``: O(N) on big meshes."""
+    mask = np.zeros(mesh.nvertices, dtype=bool)
+    mask[mesh.t[:, cells]] = True
+    return mask
+
+
 def zone_nodes(mesh, tind):
     """Nodes of the elements ``tind``, ascending."""
-    return np.unique(mesh.t[:, tind])
+    return np.flatnonzero(_node_mask(mesh, tind))
 
 
 def interface_nodes(mesh, tind):
     """Nodes of the zone ``tind`` that also belong to an element outside it."""
     inside = np.zeros(mesh.nelements, dtype=bool)
     inside[tind] = True
-    outside_nodes = np.unique(mesh.t[:, ~inside])
-    return np.intersect1d(zone_nodes(mesh, tind), outside_nodes)
+    return np.flatnonzero(_node_mask(mesh, tind) & _node_mask(mesh, ~inside))
 
 
 def zone_boundary_nodes(mesh, tind):
     """Nodes on the boundary of the zone ``tind`` (its facets seen once)."""
     if len(tind) == 0:
         return np.zeros(0, dtype=np.int64)
-    facets = mesh.t2f[:, tind].ravel()
-    uniq, counts = np.unique(facets, return_counts=True)
-    bfacets = uniq[counts == 1]
-    return np.union1d(np.unique(mesh.facets[:, bfacets]),
-                      interface_nodes(mesh, tind))
+    counts = np.bincount(mesh.t2f[:, tind].ravel(), minlength=mesh.facets.shape[1])
+    bfacets = np.flatnonzero(counts == 1)
+    mask = np.zeros(mesh.nvertices, dtype=bool)
+    mask[mesh.facets[:, bfacets]] = True
+    mask[interface_nodes(mesh, tind)] = True
+    return np.flatnonzero(mask)
 
 
 def classify_nodes(mesh, tind, boundary="fe"):

@@ -108,3 +108,22 @@ def test_taylor_bar_coarse_full():
         assert 7.0 < s["face radius mm"] < 7.8
     assert abs(co["final length mm"] / fe["final length mm"] - 1) < 0.01
     assert abs(co["face radius mm"] / fe["face radius mm"] - 1) < 0.02
+
+
+def test_taylor_bar_ogrid_mesh():
+    """The optional O-grid section of examples/taylor_bar.py: valid (untangled)
+    hexahedra on the quarter cylinder, its volume within the straight-sided
+    arc's shortfall (2.6%, 1.1%, 0.6% at the three levels), nodes on the
+    symmetry planes and the arc."""
+    import skfem
+
+    from skfem_meshfree.checks import check_zone_mesh
+    tb = load_example("taylor_bar")
+    for nr, short in ((3, 0.026), (5, 0.012), (7, 0.007)):
+        m = tb.quarter_bar(nr, 4, mesh="ogrid")
+        check_zone_mesh(m, skfem.ElementHex1(), np.arange(m.nelements))
+        vol = skfem.Functional(lambda w: 1.0 + 0 * w.x[0]).assemble(
+            skfem.Basis(m, skfem.ElementHex1()))
+        assert 1 - short < vol / (np.pi / 4 * tb.R0 ** 2 * tb.L0) < 1.0
+        r = np.hypot(m.p[0], m.p[1])
+        assert abs(r.max() - tb.R0) < 1e-6 and m.p[:2].min() == 0.0

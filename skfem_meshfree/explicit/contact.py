@@ -14,8 +14,9 @@ contact, each step:
 - normal force :math:`f_n = k\,\max(-g, 0)\, n`, with the penalty
   :math:`k_I = \beta (\lambda + 2\mu) A_I / h_I` (:math:`A_I` the node's share
   of the contact facets, :math:`h_I` the size of its elements, default
-  :math:`\beta = 0.1`: penetration stays about 10 p/(λ+2μ) h, below 1% of h
-  for metal-forming pressures);
+  :math:`\beta = 0.1`: penetration stays about p/(β(λ+2μ)) h, below 1% of h
+  for metal-forming pressures; at impact pressures raise β: the Taylor bar's
+  p ≈ 9 GPa gives about 0.5 h at β = 0.1, so its example uses β = 1);
 - tangential force by a regularized stick law with a return map for slip:
   trial :math:`f_t^{tr} = f_t - k\,\Delta u_t` (:math:`\Delta u_t` the
   tangential motion of the node relative to the tool over the step), then
