@@ -8,7 +8,7 @@ the quarter cylinder), symmetry planes x = 0 and y = 0.  Models: ``fe``
 (Q1, 2 x 2 x 2 Gauss, F-bar), ``coupled`` (meshfree, n = 1, c = 2, LBI,
 ``boundary="fe"``, over the impact third of the bar, FE beyond) and ``mf``
 (pure meshfree).  The wall is node-to-plane penalty contact on the impact
-end's boundary nodes, ten times stiffer than the default (``WALL_PENALTY``);
+end's boundary nodes, a hundred times stiffer than the default (``WALL_PENALTY``);
 its work is booked in the energy balance (the wall removes kinetic energy from
 the nodes it stops).
 
@@ -39,13 +39,14 @@ MAT = dict(E=117e3, nu=0.35, yield_stress=400.0, hardening=100.0)
 RHO = 8.93e-9
 LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, along the bar)
 #: Penalty factor beta of the wall (Contact's default is 0.1).  The impact
-#: pressure is about rho c v0 = 9 GPa: with beta = 0.1 the face penetrates the
-#: wall by 0.25-0.59 of a cell during the shock (about 0.1 mm is left at the
-#: axis at the end) and the rim rolls up off the wall (lift 0.74-0.79 mm, face
-#: radius 7.57-7.63 mm); beta = 1 gives 7.42-7.44 mm and a lift of 0.35-0.53 mm
-#: for about 3% more steps, beta = 10 7.39-7.40 mm for 16% more (measured,
-#: FE-only, levels 1-2).
-WALL_PENALTY = 1.0
+#: pressure is about rho c v0 = 9 GPa and the penetration about
+#: p / (beta (lambda + 2 mu)) h: with beta = 0.1 the face penetrated the wall by
+#: 0.25-0.59 of a cell during the shock and the rim rolled up off it (lift
+#: 0.74-0.79 mm, face radius 7.57-7.63 mm); beta = 1 still allows about 5% of a
+#: cell (radius 7.40 FE, 7.44 coupled at level 3); beta = 10, the smallest
+#: decade that keeps it below 1% of a cell (issue 11's bound), costs about 10%
+#: more steps (measured, FE and coupled, level 3).
+WALL_PENALTY = 10.0
 
 
 #: Cells of the O-grid's inner square and of its outer ring along a radius, by

@@ -92,11 +92,11 @@ def test_taylor_bar_quick(tmp_path):
 @pytest.mark.slow
 def test_taylor_bar_coarse_full():
     """The coarse level (3 x 24 hexahedra) over 80 us: final length in the
-    reference band 21.4-21.6 mm for FE-only and coupled (measured 21.459,
-    21.455 with the wall's penalty factor 1); face radius 7.44, 7.47 mm, just
-    above the band 7.0-7.4 (7.42, 7.48 at level 2); max effective plastic
-    strain 2.5-3.7; coupled and FE within 1% in length and 2% in radius; energy
-    balance with the wall's work < 1e-3 (measured 3.9e-4, 4.7e-4)."""
+    reference band 21.4-21.6 mm for FE-only and coupled (measured 21.44,
+    21.47 with the wall's penalty factor 10); face radius 7.39, 7.46 mm (7.37,
+    7.41 at level 3); max effective plastic strain 2.5-3.7 (2.88); coupled and
+    FE within 1% in length and 2% in radius; energy balance with the wall's work
+    < 1e-3 (measured 6.8e-4, 6.7e-4)."""
     import tempfile
     tb = load_example("taylor_bar")
     with tempfile.TemporaryDirectory() as d:
