@@ -42,10 +42,10 @@ LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, alon
 #: pressure is about rho c v0 = 9 GPa and the penetration about
 #: p / (beta (lambda + 2 mu)) h: with beta = 0.1 the face penetrated the wall by
 #: 0.25-0.59 of a cell during the shock and the rim rolled up off it (lift
-#: 0.74-0.79 mm, face radius 7.57-7.63 mm); beta = 1 still allows about 5% of a
-#: cell (radius 7.40 FE, 7.44 coupled at level 3); beta = 10, the smallest
-#: decade that keeps it below 1% of a cell (issue 11's bound), costs about 10%
-#: more steps (measured, FE and coupled, level 3).
+#: 0.74-0.79 mm, face radius 7.57-7.63 mm).  Largest penetration measured over
+#: the run (FE, levels 1-2): 4.5-6.2% of a cell with beta = 1 (level 3: radius
+#: 7.40 FE, 7.44 coupled), 1.5-1.7% with beta = 10 (7.37, 7.41), for about 10%
+#: more steps.
 WALL_PENALTY = 10.0
 
 
