@@ -352,6 +352,24 @@ def _coupled_kernel(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, dphi,
                 dpsi[p0 + q, d] += v * w
 
 
+@numba.njit(cache=True, inline="always")
+def _solve_moments(M, L, piv, tol, b, c, tmp):
+    r"""Solve the moment system M c = b of eq. (4) by pivoted Cholesky (the basic
+    solution where M is singular): its numerical rank and the residual
+    :math:`\|M c - b\|_\infty` (the unrolled value kernels' common tail)."""
+    rk = _pivoted_cholesky(M, L, piv, tol)
+    _solve_basic(L, piv, rk, b, c, tmp)
+    res = 0.0
+    for i in range(M.shape[0]):
+        v = 0.0
+        for j in range(M.shape[1]):
+            v += M[i, j] * c[j]
+        v -= b[i]
+        if abs(v) > res:
+            res = abs(v)
+    return rk, res
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol,
                       psi, rank, resid):
@@ -436,15 +454,7 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
             b[0] -= phi[q]
             b[1] -= phi[q] * (x0 - xf[J, 0]) * inv0
             b[2] -= phi[q] * (x1 - xf[J, 1]) * inv1
-        rk = _pivoted_cholesky(M, L, piv, tol)
-        rank[g] = rk
-        _solve_basic(L, piv, rk, b, c, tmp)
-        res = 0.0
-        for i in range(3):
-            v = M[i, 0] * c[0] + M[i, 1] * c[1] + M[i, 2] * c[2] - b[i]
-            if abs(v) > res:
-                res = abs(v)
-        resid[g] = res
+        rank[g], resid[g] = _solve_moments(M, L, piv, tol, b, c, tmp)
         c0, c1, c2 = c[0], c[1], c[2]
         for q in range(n):
             psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q]) * Wv[q]
@@ -529,15 +539,7 @@ def _values_3d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
             b[1] -= phi[q] * (x0 - xf[J, 0]) * inv0
             b[2] -= phi[q] * (x1 - xf[J, 1]) * inv1
             b[3] -= phi[q] * (x2 - xf[J, 2]) * inv2
-        rk = _pivoted_cholesky(M, L, piv, tol)
-        rank[g] = rk
-        _solve_basic(L, piv, rk, b, c, tmp)
-        res = 0.0
-        for i in range(4):
-            v = M[i, 0] * c[0] + M[i, 1] * c[1] + M[i, 2] * c[2] + M[i, 3] * c[3] - b[i]
-            if abs(v) > res:
-                res = abs(v)
-        resid[g] = res
+        rank[g], resid[g] = _solve_moments(M, L, piv, tol, b, c, tmp)
         c0, c1, c2, c3 = c[0], c[1], c[2], c[3]
         for q in range(n):
             psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q] + c3 * Sz[q]) * Wv[q]

@@ -390,6 +390,27 @@ def point_stress(kind, prm, F, hist, probe, P, S):
     return _von_mises(W)
 
 
+@numba.njit(cache=True, inline="always")
+def principal_return(e0, e1, e2, ep, mu, sy0, H, probe):
+    """The radial return of J2 on the principal logarithmic elastic strains
+    (box 14.3): the deviatoric principal Kirchhoff stresses ``t0, t1, t2`` and
+    their von Mises measure ``q`` after the return, the volumetric strain ``tr``,
+    whether the point yielded and the plastic strain increment ``dg`` (0 if not;
+    linear hardening ``H``, yield stress ``sy0 + H ep``; ``probe``: elastic).
+    One function for the generic, plane-strain and 3D scalar updates."""
+    tr = e0 + e1 + e2
+    t0 = 2.0 * mu * (e0 - tr / 3.0)
+    t1 = 2.0 * mu * (e1 - tr / 3.0)
+    t2 = 2.0 * mu * (e2 - tr / 3.0)
+    q = math.sqrt(1.5 * (t0 * t0 + t1 * t1 + t2 * t2))
+    sy = sy0 + H * ep
+    if q > sy and not probe:
+        dg = (q - sy) / (3.0 * mu + H)
+        fac = 1.0 - 3.0 * mu * dg / q
+        return t0 * fac, t1 * fac, t2 * fac, tr, q * fac, True, dg
+    return t0, t1, t2, tr, q, False, 0.0
+
+
 @numba.njit(cache=True)
 def _j2(prm, F, J, hist, probe, P, S):
     """Return map of finite-strain J2 with Hencky elasticity (box 14.3)."""
@@ -426,22 +447,13 @@ def _j2(prm, F, J, hist, probe, P, S):
         Q[0, 2], Q[1, 2], Q[2, 2] = 0.0, 0.0, 1.0
     else:
         sym_eig3(b, lamb, Q, a)
-    for i in range(3):
-        e[i] = 0.5 * math.log(lamb[i])
-    tr = e[0] + e[1] + e[2]
-    for i in range(3):
-        t[i] = 2.0 * mu * (e[i] - tr / 3.0)
-    q = math.sqrt(1.5 * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]))
-    ep = hist[6]
-    sy = sy0 + H * ep
-    if q > sy and not probe:
-        dg = (q - sy) / (3.0 * mu + H)
-        fac = 1.0 - 3.0 * mu * dg / q
+    t[0], t[1], t[2], tr, q, yielded, dg = principal_return(
+        0.5 * math.log(lamb[0]), 0.5 * math.log(lamb[1]), 0.5 * math.log(lamb[2]),
+        hist[6], mu, sy0, H, probe)
+    if yielded:
         for i in range(3):
-            t[i] *= fac
             e[i] = t[i] / (2.0 * mu) + tr / 3.0
-        hist[6] = ep + dg
-        q = q * fac
+        hist[6] += dg
         # b^e = sum exp(2 e_i) n_i n_i^T, then Cp^{-1} = F^{-1} b^e F^{-T}
         for i in range(3):
             for j in range(3):
@@ -559,24 +571,11 @@ def _j2_plane(prm, a, b, c, d, J, hist, g, probe):
         c2, s2 = hd / r, b01 / r
     else:
         c2, s2 = 1.0, 0.0
-    e1 = 0.5 * math.log(mm + r)
-    e2 = 0.5 * math.log(mm - r)
-    e3 = 0.5 * math.log(czz)
-    tr = e1 + e2 + e3
-    t1 = 2.0 * mu * (e1 - tr / 3.0)
-    t2 = 2.0 * mu * (e2 - tr / 3.0)
-    t3 = 2.0 * mu * (e3 - tr / 3.0)
-    q = math.sqrt(1.5 * (t1 * t1 + t2 * t2 + t3 * t3))
-    ep = hist[g, 6]
-    sy = sy0 + H * ep
-    if q > sy and not probe:
-        dg = (q - sy) / (3.0 * mu + H)
-        fac = 1.0 - 3.0 * mu * dg / q
-        t1 *= fac
-        t2 *= fac
-        t3 *= fac
-        q *= fac
-        hist[g, 6] = ep + dg
+    t1, t2, t3, tr, q, yielded, dg = principal_return(
+        0.5 * math.log(mm + r), 0.5 * math.log(mm - r), 0.5 * math.log(czz), hist[g, 6],
+        mu, sy0, H, probe)
+    if yielded:
+        hist[g, 6] += dg
         x1 = math.exp(2.0 * (t1 / (2.0 * mu) + tr / 3.0))
         x2 = math.exp(2.0 * (t2 / (2.0 * mu) + tr / 3.0))
         x3 = math.exp(2.0 * (t3 / (2.0 * mu) + tr / 3.0))
@@ -699,28 +698,17 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
     b22 = w20 * f20 + w21 * f21 + w22 * f22
     (l0, l1, l2, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z) = sym_eig3_closed(
         b00, b11, b22, b01, b12, b02)
-    e0, e1, e2 = 0.5 * math.log(l0), 0.5 * math.log(l1), 0.5 * math.log(l2)
-    tr = e0 + e1 + e2
-    t0 = 2.0 * mu * (e0 - tr / 3.0)
-    t1 = 2.0 * mu * (e1 - tr / 3.0)
-    t2 = 2.0 * mu * (e2 - tr / 3.0)
-    q = math.sqrt(1.5 * (t0 * t0 + t1 * t1 + t2 * t2))
-    ep = hist[g, 6]
-    sy = sy0 + H * ep
+    t0, t1, t2, tr, q, yielded, dg = principal_return(
+        0.5 * math.log(l0), 0.5 * math.log(l1), 0.5 * math.log(l2), hist[g, 6], mu, sy0, H,
+        probe)
     iJ = 1.0 / J
     c00, c01, c02, c10, c11, c12, c20, c21, c22 = cofactor(
         f00, f01, f02, f10, f11, f12, f20, f21, f22)
     i00, i01, i02 = c00 * iJ, c01 * iJ, c02 * iJ  # F^{-T}
     i10, i11, i12 = c10 * iJ, c11 * iJ, c12 * iJ
     i20, i21, i22 = c20 * iJ, c21 * iJ, c22 * iJ
-    if q > sy and not probe:
-        dg = (q - sy) / (3.0 * mu + H)
-        fac = 1.0 - 3.0 * mu * dg / q
-        t0 *= fac
-        t1 *= fac
-        t2 *= fac
-        q *= fac
-        hist[g, 6] = ep + dg
+    if yielded:
+        hist[g, 6] += dg
         x0 = math.exp(2.0 * (t0 / (2.0 * mu) + tr / 3.0))
         x1 = math.exp(2.0 * (t1 / (2.0 * mu) + tr / 3.0))
         x2 = math.exp(2.0 * (t2 / (2.0 * mu) + tr / 3.0))
