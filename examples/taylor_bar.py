@@ -7,10 +7,12 @@ mm, s, N, MPa (rho in t/mm^3).  Quarter model on hexahedra (a box mapped to
 the quarter cylinder), symmetry planes x = 0 and y = 0.  Models: ``fe``
 (Q1, 2 x 2 x 2 Gauss, F-bar), ``coupled`` (meshfree, n = 1, c = 2, LBI,
 ``boundary="fe"``, over the impact third of the bar, FE beyond) and ``mf``
-(pure meshfree).  The wall is node-to-plane penalty contact on the impact
-end's boundary nodes, a hundred times stiffer than the default (``WALL_PENALTY``);
-its work is booked in the energy balance (the wall removes kinetic energy from
-the nodes it stops).
+(pure meshfree).  The wall is kinematic node-to-plane contact on the impact
+end's boundary nodes (``add_contact(..., method="constraint")``: the nodes that
+reach it are put on it, like LS-DYNA's rigid walls; ``--wall penalty``: springs
+a hundred times stiffer than the default, ``WALL_PENALTY``); its work is booked
+in the energy balance (the wall removes kinetic energy from the nodes it
+stops, at once those of the face).
 
 Prints, per model and refinement: final length, impact-face radius (outer
 rim of the face) and the radius in contact with the wall, the largest
@@ -21,7 +23,8 @@ the final shape on the symmetry plane y = 0 coloured by effective plastic
 strain) and an XDMF series per run.
 
 Run ``python examples/taylor_bar.py`` (``--levels 1 2 3``, ``--models fe
-coupled mf``; ``--quick``: the coarse level, 20 us).
+coupled mf``, ``--wall constraint|penalty``, ``--mesh box|ogrid``; ``--quick``:
+the coarse level, 20 us).
 """
 import argparse
 import json
@@ -38,7 +41,7 @@ L0, R0, V0 = 32.4, 3.2, 227e3  # mm, mm, mm/s
 MAT = dict(E=117e3, nu=0.35, yield_stress=400.0, hardening=100.0)
 RHO = 8.93e-9
 LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, along the bar)
-#: Penalty factor beta of the wall (Contact's default is 0.1).  The impact
+#: Penalty factor beta of the wall with ``--wall penalty`` (Contact's default is 0.1).  The impact
 #: pressure is about rho c v0 = 9 GPa and the penetration about
 #: p / (beta (lambda + 2 mu)) h: with beta = 0.1 the face penetrated the wall by
 #: 0.25-0.59 of a cell during the shock and the rim rolled up off it (lift
@@ -47,6 +50,9 @@ LEVELS = {1: (3, 24), 2: (5, 40), 3: (7, 56)}  # (elements over the radius, alon
 #: 7.40 FE, 7.44 coupled), 1.5-1.7% with beta = 10 (7.37, 7.41), for about 10%
 #: more steps.
 WALL_PENALTY = 10.0
+#: The wall: ``"penalty"`` (springs, ``WALL_PENALTY``) or ``"constraint"``
+#: (kinematic: the nodes that reach it are put on it, like LS-DYNA's rigid walls).
+WALL = "constraint"
 
 
 #: Cells of the O-grid's inner square and of its outer ring along a radius, by
@@ -96,9 +102,9 @@ def quarter_bar(nr, nz, mesh="box"):
     return square + right + top
 
 
-def build(level, model):
+def build(level, model, wall=None, mesh="box"):
     nr, nz = LEVELS[level]
-    m = quarter_bar(nr, nz)
+    m = quarter_bar(nr, nz, mesh)
     e = skfem.ElementVector(skfem.ElementHex1())
     if model == "fe":
         bases = [skfem.Basis(m, e, intorder=3)]
@@ -119,13 +125,17 @@ def build(level, model):
     # nodes near it, which may roll onto the wall)
     bnd = m.boundary_nodes()
     wall_nodes = bnd[m.p[2, bnd] < 0.25 * L0]
-    md.add_contact(RigidPlane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), wall_nodes,
-                   penalty=WALL_PENALTY, name="wall")
+    wall = WALL if wall is None else wall
+    plane = RigidPlane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    if wall == "constraint":
+        md.add_contact(plane, wall_nodes, method="constraint", name="wall")
+    else:
+        md.add_contact(plane, wall_nodes, penalty=WALL_PENALTY, name="wall")
     return m, bases, md
 
 
-def run(level, model, t_end=80e-6, out=".", progress=True):
-    m, bases, md = build(level, model)
+def run(level, model, t_end=80e-6, out=".", progress=True, wall=None, mesh="box"):
+    m, bases, md = build(level, model, wall, mesh)
     nd = bases[0].nodal_dofs
     face = np.nonzero(np.isclose(m.p[2], 0.0))[0]
     end = np.nonzero(np.isclose(m.p[2], L0))[0]
@@ -154,6 +164,8 @@ def run(level, model, t_end=80e-6, out=".", progress=True):
         "final length mm": float(length[-1]), "face radius mm": float(face_radius[-1]),
         "radius in contact mm": contact_radius,
         "rim node lift-off mm": float(fz[-1][np.argmax(radius[-1])]),
+        "wall": md.contacts[0].method, "mesh": mesh,
+        "max wall penetration / h": float(r.contact_penetration["wall"]),
         "max effective plastic strain": float(max(p.max() for p in r.plastic_strain)),
         "energy balance (wall work booked)": float(E["balance"][1:].max()),
         "energy balance without the wall's work (end, max)": [float(no_wall[-1]),
@@ -213,11 +225,11 @@ def figure(runs, out):
 
 
 def main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), t_end=80e-6, out=".",
-         plot=True, progress=True):
+         plot=True, progress=True, wall=None, mesh="box"):
     runs = []
     for level in levels:
         for model in models:
-            s, data = run(level, model, t_end, out, progress)
+            s, data = run(level, model, t_end, out, progress, wall, mesh)
             print(json.dumps(s))
             runs.append((s, data))
     if plot:
@@ -233,8 +245,12 @@ if __name__ == "__main__":
     ap.add_argument("--models", nargs="+", default=["fe", "coupled", "mf"])
     ap.add_argument("--quick", action="store_true", help="level 1, 20 us")
     ap.add_argument("--out", default=".")
+    ap.add_argument("--wall", choices=["constraint", "penalty"], default=WALL,
+                    help="kinematic wall (default) or penalty springs (WALL_PENALTY)")
+    ap.add_argument("--mesh", choices=["box", "ogrid"], default="box")
     args = ap.parse_args()
     if args.quick:
-        main((1,), tuple(args.models), 20e-6, args.out)
+        main((1,), tuple(args.models), 20e-6, args.out, wall=args.wall, mesh=args.mesh)
     else:
-        main(tuple(args.levels), tuple(args.models), 80e-6, args.out)
+        main(tuple(args.levels), tuple(args.models), 80e-6, args.out, wall=args.wall,
+             mesh=args.mesh)

@@ -265,8 +265,10 @@ def test_directional_window_gradient_and_shape(kernel):
         e[d] = eps
         fd = (window(dx + e, kernel, a=a) - window(dx - e, kernel, a=a)) / (2 * eps)
         assert np.abs(fd - g[:, d]).max() < 1e-6
-    # the window of the scaled offsets with a unit radius
-    assert np.allclose(w, window(dx / a, kernel, a=1.0), rtol=1e-14, atol=1e-16)
+    # the window of the scaled offsets with a unit radius; the spherical ones
+    # round r differently, and (1 - r)^3 near the support's edge turns that into
+    # 2e-13 relative (6e-16 absolute, measured on an AMD EPYC)
+    assert np.allclose(w, window(dx / a, kernel, a=1.0), rtol=1e-14, atol=2e-15)
 
 
 def test_kernels_release_the_gil_and_threads_give_the_same_functions():

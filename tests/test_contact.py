@@ -29,7 +29,8 @@ def pressed_down(stroke, T):
     return v
 
 
-def upsetting(mu, model="fe", nx=8, ny=4, W=2.0, H=1.0, strain=0.05, T=20.0):
+def upsetting(mu, model="fe", nx=8, ny=4, W=2.0, H=1.0, strain=0.05, T=20.0,
+              method="penalty"):
     """Quarter of a W x H plane-strain block between rigid platens (symmetry
     at x = 0 and y = 0), platen friction mu; returns the mean platen pressure
     over 2k, the slab-method value and the result."""
@@ -43,7 +44,10 @@ def upsetting(mu, model="fe", nx=8, ny=4, W=2.0, H=1.0, strain=0.05, T=20.0):
     stroke = strain * H / 2
     platen = RigidPlane([0.0, H / 2], [0.0, -1.0], velocity=pressed_down(stroke, T))
     # penalty 0.2: E / sigma_y = 1000 here (metals: 1e4) would let 0.1 penetrate ~1% h
-    md.add_contact(platen, top, friction=mu, penalty=0.2, name="platen")
+    if method == "penalty":
+        md.add_contact(platen, top, friction=mu, penalty=0.2, name="platen")
+    else:
+        md.add_contact(platen, top, friction=mu, method=method, name="platen")
     r = md.run(T, progress=False, record_every=20)
     force = abs(r.contact_force["platen"][-1][1])
     corner = np.nonzero(np.isclose(m.p[1], H / 2) & np.isclose(m.p[0], W / 2))[0][0]
@@ -53,13 +57,15 @@ def upsetting(mu, model="fe", nx=8, ny=4, W=2.0, H=1.0, strain=0.05, T=20.0):
     return force / a / K2, slab, r
 
 
-@pytest.mark.parametrize("model", ["fe", "mf"])
-def test_frictionless_upsetting_platen_pressure(model):
+@pytest.mark.parametrize("model, method", [("fe", "penalty"), ("mf", "penalty"),
+                                           ("fe", "constraint"), ("mf", "constraint")])
+def test_frictionless_upsetting_platen_pressure(model, method):
     """Frictionless plane-strain upsetting: platen pressure 2k = 1.1547 sigma_y
-    within 1% (measured 1.0004-1.0006), penetration below 1% of h, quasi-static."""
-    p, _, r = upsetting(0.0, model)
+    within 1% (measured 1.0004-1.0006), penetration below 1% of h (the
+    kinematic platen: none), quasi-static."""
+    p, _, r = upsetting(0.0, model, method=method)
     assert abs(p - 1) < 0.01
-    assert r.contact_penetration["platen"] < 0.01
+    assert r.contact_penetration["platen"] < (0.01 if method == "penalty" else 1e-12)
     assert r.energy["kinetic"][-1] < 1e-3 * r.energy["internal"][-1]
     assert r.energy["balance"][5:].max() < 1e-3
 
@@ -111,6 +117,98 @@ def test_stick_then_slip_at_mu_n():
     assert np.all(np.abs(np.abs(Ft[slip]) / (mu * np.abs(Fn[slip])) - 1) < 0.02)
     assert slide[slip].max() > 10 * spring.max()  # it slides
     assert r.contact_penetration["floor"] < 0.01
+
+
+def test_constrained_upsetting_with_friction_follows_the_slab_method():
+    """The kinematic platen (method="constraint") with friction: the same
+    rise as the penalty springs' against the slab method, within 10%."""
+    p0, _, _ = upsetting(0.0, nx=16, ny=8, method="constraint")
+    p, slab, r = upsetting(0.2, nx=16, ny=8, method="constraint")
+    assert abs(p / slab - 1) < 0.1
+    assert p > p0 * (1 + 0.5 * (slab - 1))
+    assert r.energy["balance"][5:].max() < 1e-3
+    assert r.contact_penetration["platen"] < 1e-12
+
+
+def test_stick_then_slip_with_the_kinematic_floor():
+    """method="constraint": while the friction force is below mu N the nodes
+    away from the block's edges do not move at all (exact stick; the edge
+    nodes slip first, from the leading edge, as the shear concentrates
+    there), then the block slips at mu times the normal force within 2%; no
+    penetration."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 3))
+    b = skfem.Basis(m, Q1, intorder=3)
+    md = Model([b], material=NeoHookean(E=100.0, nu=0.3), density=1.0)
+    bot = np.nonzero(np.isclose(m.p[1], 0))[0]
+    top = np.nonzero(np.isclose(m.p[1], 0.5))[0]
+    mu, N = 0.3, 0.01
+    md.add_contact(RigidPlane([0, 0], [0, 1]), bot, friction=mu, name="floor",
+                   method="constraint")
+    f = np.zeros(md.N)
+    w = np.full(len(top), 1.0 / (len(top) - 1))
+    w[[0, -1]] *= 0.5
+    f[b.nodal_dofs[1, top]] = -N * w
+    md.add_force(f, amplitude=smooth_ramp(10.0))
+    T1, T2 = 20.0, 60.0
+    md.fix(b.nodal_dofs[0, top], displacement=lambda t: 0.05 * smooth_ramp(T2 - T1)(t - T1))
+    r = md.run(T2, progress=False, record_every=5, record={"bot": b.nodal_dofs[0, bot]})
+    Ft, Fn = r.contact_force["floor"][:, 0], r.contact_force["floor"][:, 1]
+    slide = r.displacement["bot"].mean(axis=1)
+    loaded = (r.time > 15) & (r.time < 20)
+    assert np.abs(Fn[loaded] / N + 1).max() < 0.02
+    first_slip = r.time[(r.time > T1) & (np.abs(Ft) >= 0.98 * mu * np.abs(Fn))][0]
+    stick = ((r.time > T1) & (r.time < first_slip) & (np.abs(Ft) > 1e-3 * mu * N)
+             & (np.abs(Ft) < 0.9 * mu * np.abs(Fn)))
+    assert stick.sum() >= 2
+    assert np.abs(r.displacement["bot"][stick][:, 1:3]).max() < 1e-12  # x = 0.25, 0.5
+    slip = (r.time > 25) & (r.time < 31)
+    # without springs the dragged block chatters harder than on the penalty
+    # floor (F_n from 0.09 to 1.9 N, against +-20%): a few samples stick for a
+    # moment (measured: 58 of 63 slip at exactly mu |F_n|)
+    ratio = np.abs(Ft[slip]) / (mu * np.abs(Fn[slip]))
+    assert np.mean(np.abs(ratio - 1) < 1e-6) > 0.9
+    assert abs(np.sum(np.abs(Ft[slip])) / np.sum(mu * np.abs(Fn[slip])) - 1) < 0.02
+    assert slide[slip].max() > 1e-3  # it slides
+    assert r.contact_penetration["floor"] < 1e-12
+
+
+def test_kinematic_wall_stops_an_impacting_block():
+    """An elastic block flying at v0 onto a kinematic wall (method="constraint"):
+    no penetration; the stable step is the block's own (no springs); the
+    wall's work is the kinetic energy of the node row it stops at once
+    (booked); the impulse of its force is the block's change of momentum, and
+    the block bounces off.  The energy balance error is the central
+    difference's own at an elastic shock: it falls as dt^2 (measured 1.1e-2,
+    4.5e-4 at safety 0.9, 0.2)."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 2, 17))
+    b = skfem.Basis(m, Q1, intorder=2)
+    bot = np.nonzero(np.isclose(m.p[1], 0))[0]
+    c = np.sqrt(100.0 * 0.7 / (1.3 * 0.4))  # P-wave speed
+    T = 3 * 2.0 / c  # the wave runs to the top and back, and the block leaves
+    bal = []
+    for safety in (0.9, 0.2):
+        md = Model([b], material=LinearElastic(E=100.0, nu=0.3), density=1.0)
+        dt0 = md.stable_time_step()
+        md.add_contact(RigidPlane([0, 0], [0, 1]), bot, method="constraint", name="wall")
+        assert md.stable_time_step() == pytest.approx(dt0, rel=1e-9)
+        v = np.zeros(md.N)
+        v[b.nodal_dofs[1]] = -1.0
+        md.set_initial_velocity(v)
+        r = md.run(T, progress=False, record_every=1, safety=safety)
+        assert r.contact_penetration["wall"] < 1e-12
+        bal.append(r.energy["balance"][1:].max())
+        row = 0.5 * md.lumped[bot].sum()  # the kinetic energy of the bottom row
+        assert r.energy["contact"][1] == pytest.approx(-row, rel=1e-12)
+        # the impulse of the wall's force on the block (the negative of the
+        # force on the tool, sampled every step) is the change of momentum
+        F = -r.contact_force["wall"][:, 1]
+        impulse = np.sum(0.5 * (F[1:] + F[:-1]) * np.diff(r.time))
+        mass = md.lumped.sum()
+        p_end = np.sum(md.lumped * r.v[b.nodal_dofs[1]])
+        assert abs((p_end + mass) - impulse) < 1e-8 * mass
+        assert p_end / mass > 0.5  # it bounced off
+    assert bal[1] < 1e-3
+    assert bal[0] / bal[1] > 0.5 * (0.9 / 0.2) ** 2
 
 
 @pytest.mark.slow
@@ -166,12 +264,22 @@ def test_contact_on_particles_is_refused():
 
 @pytest.mark.parametrize("bad, match", [
     (dict(friction=-0.1), "friction"), (dict(penalty=0.0), "penalty"),
+    (dict(method="lagrange"), "method='lagrange'; use 'penalty'"),
+    (dict(method="constraint", penalty=1.0), "has no penalty"),
 ])
 def test_contact_bad_parameters(bad, match):
     m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 3), np.linspace(0, 1, 3))
     md = Model([skfem.Basis(m, Q1)], material=LinearElastic(1.0, 0.3), density=1.0)
     with pytest.raises(ValueError, match=match):
         md.add_contact(RigidPlane([0, 0], [0, 1]), [0, 1], **bad)
+
+
+def test_kinematic_contact_needs_the_lumped_mass():
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 3), np.linspace(0, 1, 3))
+    md = Model([skfem.Basis(m, Q1)], material=LinearElastic(1.0, 0.3), density=1.0,
+               mass="consistent")
+    with pytest.raises(ValueError, match="needs the lumped mass"):
+        md.add_contact(RigidPlane([0, 0], [0, 1]), [0, 1], method="constraint")
 
 
 def test_tools_gap_and_motion():

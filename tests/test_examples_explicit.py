@@ -92,11 +92,11 @@ def test_taylor_bar_quick(tmp_path):
 @pytest.mark.slow
 def test_taylor_bar_coarse_full():
     """The coarse level (3 x 24 hexahedra) over 80 us: final length in the
-    reference band 21.4-21.6 mm for FE-only and coupled (measured 21.44,
-    21.47 with the wall's penalty factor 10); face radius 7.39, 7.46 mm (7.37,
-    7.41 at level 3); max effective plastic strain 2.5-3.7 (2.88); coupled and
-    FE within 1% in length and 2% in radius; energy balance with the wall's work
-    < 1e-3 (measured 6.8e-4, 6.7e-4)."""
+    reference band 21.4-21.6 mm for FE-only and coupled (measured 21.55,
+    21.57 with the kinematic wall); face radius 7.22, 7.28 mm (7.32, 7.35 at
+    level 3); max effective plastic strain 2.5-3.7 (2.83, 2.84); coupled and FE
+    within 1% in length and 2% in radius; energy balance with the wall's work
+    < 1e-3 (measured 2.8e-4, 3.1e-4); no penetration of the wall."""
     import tempfile
     tb = load_example("taylor_bar")
     with tempfile.TemporaryDirectory() as d:
@@ -105,7 +105,8 @@ def test_taylor_bar_coarse_full():
         assert 21.4 <= s["final length mm"] <= 21.6
         assert 2.5 <= s["max effective plastic strain"] <= 3.7
         assert s["energy balance (wall work booked)"] < 1e-3
-        assert 7.0 < s["face radius mm"] < 7.8
+        assert 7.0 < s["face radius mm"] < 7.4
+        assert s["max wall penetration / h"] < 1e-12
     assert abs(co["final length mm"] / fe["final length mm"] - 1) < 0.01
     assert abs(co["face radius mm"] / fe["face radius mm"] - 1) < 0.02
 

@@ -15,8 +15,9 @@ contact, each step:
   :math:`k_I = \beta (\lambda + 2\mu) A_I / h_I` (:math:`A_I` the node's share
   of the contact facets, :math:`h_I` the size of its elements, default
   :math:`\beta = 0.1`: penetration stays about p/(β(λ+2μ)) h, below 1% of h
-  for metal-forming pressures; at impact pressures raise β: the Taylor bar's
-  p ≈ 9 GPa gives about 0.5 h at β = 0.1, so its example uses β = 1);
+  for metal-forming pressures; at impact pressures raise β or use
+  ``method="constraint"``: the Taylor bar's p ≈ 9 GPa gives about 0.5 h at
+  β = 0.1 and still 1.5% of h at β = 10, so its example uses the constraint);
 - tangential force by a regularized stick law with a return map for slip:
   trial :math:`f_t^{tr} = f_t - k\,\Delta u_t` (:math:`\Delta u_t` the
   tangential motion of the node relative to the tool over the step), then
@@ -26,6 +27,24 @@ contact, each step:
 The forces enter the balance as the contact work (normal penalty energy and
 friction dissipation, and the tool's work); the stable step counts the
 penalty springs.
+
+``method="constraint"`` (lumped mass only) replaces the springs by the force
+that puts each node exactly on the tool at the end of the step, the
+kinematic contact of LS-DYNA's rigid walls (a forward-increment Lagrange
+multiplier, Carpenter, Taylor and Katona 1991, which for a rigid tool and a
+diagonal mass is one scalar per node): with the trial half-step velocity
+:math:`\tilde v^{n+1/2}` (all other forces applied) the predicted gap is
+:math:`\tilde g = g(x^n + \Delta t\, \tilde v^{n+1/2})` against the tool at
+:math:`t^{n+1}`, and where :math:`\tilde g < 0`
+
+.. math::  f_n = \frac{m_I\,(-\tilde g)}{\Delta t_{1/2}\, \Delta t\, |n_f|^2}\, n,
+
+(:math:`n_f` the normal's free components, :math:`\Delta t_{1/2}` the
+velocity update's step), friction by the force that stops the tangential
+slip over the step, capped at :math:`\mu |f_n|`.  No penetration beyond the
+curvature of the tool over one step, no spring in the stable step; the
+kinetic energy the wall takes from the nodes it stops is contact work, as
+with the springs.
 """
 import time as _time
 
@@ -208,11 +227,27 @@ class RigidPolyline(RigidTool):
         return sign * best - self.fillet, normal
 
 
-class Contact:
-    """Penalty contact of one tool with a set of FE-type nodes (see module doc)."""
+METHODS = ("penalty", "constraint")
 
-    def __init__(self, model, tool, nodes, friction, penalty, name):
+
+class Contact:
+    """Contact of one tool with a set of FE-type nodes (see module doc):
+    penalty springs or, ``method="constraint"``, kinematic."""
+
+    def __init__(self, model, tool, nodes, friction, penalty, name, method="penalty"):
         self.model, self.tool, self.name = model, tool, name
+        if method not in METHODS:
+            raise ValueError(f"add_contact: method={method!r}; use 'penalty' (springs) or "
+                             "'constraint' (kinematic: the nodes are put on the tool).")
+        self.method = method
+        if method == "constraint":
+            if penalty is not None:
+                raise ValueError("add_contact: method='constraint' has no penalty; give "
+                                 "penalty=None or method='penalty'.")
+            if model.mass_kind != "lumped":
+                raise ValueError("add_contact: method='constraint' needs the lumped mass "
+                                 "(one scalar per node); use mass='lumped' or "
+                                 "method='penalty'.")
         self.nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
         self.mu = float(friction)
         dim = model.dim
@@ -237,11 +272,14 @@ class Contact:
         mod = max(m.lam + 2 * m.mu for m in model.materials)
         if penalty is None:
             penalty = 0.1
-        self.beta = float(penalty)
+        self.beta = float(penalty) if method == "penalty" else 0.1
         if not (np.isfinite(self.beta) and self.beta > 0):
             raise ValueError(f"penalty={penalty!r} must be positive (the factor beta of "
                              "beta (lambda + 2 mu) A / h).")
         self.k = self.beta * mod * self.area / self.h
+        if method == "constraint":
+            self.beta = None
+            self.k = np.zeros(len(self.nodes))
         self.ft = np.zeros((len(self.nodes), dim))  # tangential forces
         self.x_prev = None
         self.tool_prev = tool.offset.copy()
@@ -259,6 +297,13 @@ class Contact:
         g, n = self.tool.gap(x)
         pen = np.maximum(-g, 0.0)
         on = pen > 0
+        if self.method == "constraint":  # the force comes in add_constraint
+            if on.any():
+                self.max_penetration = max(self.max_penetration,
+                                           float((pen / self.h).max()))
+            self.force_on_tool = np.zeros(len(self.tool.offset))
+            self.seconds += _time.perf_counter() - t0
+            return
         fn = (self.k * pen)[:, None] * n
         if self.x_prev is None:
             self.x_prev = x.copy()
@@ -281,6 +326,48 @@ class Contact:
         self.force_on_tool = -fc.sum(axis=0)
         if on.any():
             self.max_penetration = max(self.max_penetration, float((pen / self.h).max()))
+        self.seconds += _time.perf_counter() - t0
+
+    def add_constraint(self, model, t, vh, a, hh, dt, f, inv_m):
+        """Kinematic contact (``method="constraint"``, module doc): the force
+        that puts the nodes on the tool at t + dt, added to f (nnodes, dim)
+        and, through the inverse lumped mass inv_m (nnodes, dim; zero on fixed
+        DOFs), to the accelerations a; vh is the half-step velocity that a
+        updates over hh."""
+        t0 = _time.perf_counter()
+        nodes = self.nodes
+        X = model.mesh.p[:, nodes].T
+        x = X + model.d[nodes]
+        v_trial = vh[nodes] + hh * a[nodes]
+        vt = self.tool.velocity(t + 0.5 * dt) if self.tool.velocity is not None else None
+        vt = np.zeros(x.shape[1]) if vt is None else np.asarray(vt, dtype=np.float64)
+        # the tool at t + dt: it translates, so shift the points back instead
+        g, n = self.tool.gap(x + dt * v_trial - dt * vt)
+        on = g < 0
+        fc = np.zeros_like(x)
+        if on.any():
+            im = inv_m[nodes[on]]  # (non, dim): 1/m on free DOFs, 0 on fixed
+            no = n[on]
+            nf2 = np.sum(no * no * im, axis=1)  # |n_f|^2 / m
+            ok = nf2 > 0
+            lam = np.where(ok, -g[on] / (hh * dt * np.where(ok, nf2, 1.0)), 0.0)
+            fn = lam[:, None] * no
+            if self.mu > 0:
+                # the tangential slip over the step after the normal correction
+                vrel = v_trial[on] + hh * fn * im - vt
+                vtan = vrel - np.sum(vrel * no, axis=1)[:, None] * no
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ft = -np.where(im > 0, vtan / (hh * im), 0.0)
+                ft -= np.sum(ft * no, axis=1)[:, None] * no
+                mag = np.linalg.norm(ft, axis=1)
+                lim = self.mu * lam
+                slip = mag > lim
+                ft[slip] *= (lim[slip] / mag[slip])[:, None]
+                fn = fn + ft
+            fc[on] = fn
+            f[nodes] += fc
+            a[nodes] += fc * inv_m[nodes]
+        self.force_on_tool = self.force_on_tool - fc.sum(axis=0)
         self.seconds += _time.perf_counter() - t0
 
     def stiffness_times(self, model, v):

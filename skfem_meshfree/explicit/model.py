@@ -340,9 +340,10 @@ class Model:
         if kind == "displacement":
             self.d[node, comp] = pr.at(self.t)
 
-    def add_contact(self, tool, nodes, friction=0.0, penalty=None, name="punch"):
-        r"""Penalty contact with Coulomb friction between a rigid ``tool`` and
-        FE-type mesh ``nodes`` (:mod:`.contact`).
+    def add_contact(self, tool, nodes, friction=0.0, penalty=None, name="punch",
+                    method="penalty"):
+        r"""Penalty (or kinematic) contact with Coulomb friction between a rigid
+        ``tool`` and FE-type mesh ``nodes`` (:mod:`.contact`).
 
         Parameters
         ----------
@@ -357,11 +358,17 @@ class Model:
         name : str
             Key of :attr:`Result.contact_force`, :attr:`Result.tool_position`
             and :attr:`Result.contact_penetration`.
+        method : {"penalty", "constraint"}
+            Penalty springs (the default), or ``"constraint"``: the force that
+            puts each node on the tool at the end of its step (kinematic, like
+            LS-DYNA's rigid walls; lumped mass only, no ``penalty``): no
+            penetration and no spring in the stable step, for impacts whose
+            pressure would need a stiff spring (the Taylor bar).
         """
         from .contact import Contact
         if any(c.name == name for c in self.contacts):
             raise ValueError(f"add_contact: a contact named {name!r} exists already.")
-        ct = Contact(self, tool, nodes, friction, penalty, name)
+        ct = Contact(self, tool, nodes, friction, penalty, name, method)
         self.contacts.append(ct)
         self._ritz = None
         return ct
@@ -757,12 +764,19 @@ class Model:
             step_now = next_step(self.t)
             # prescribed DOFs start at their prescribed velocity (no impulse)
             self._prescribe_half(self.vel, self.t, step_now)
+            self._constrain(self.t, self.vel, a, 0.5 * step_now, step_now, fc)
             vfull = self.vel.copy()
             vh = self.vel + 0.5 * step_now * a
             self._prescribe_half(vh, self.t, step_now)
             a_fix = (vh.reshape(-1)[fix] - self.vel.reshape(-1)[fix]) / (0.5 * step_now)
             r = self._reactions(fix, a, a_fix, fi, fe, fc)
             sample(fi, vfull)
+            if self.contacts:
+                # the first half step: the loop's trapezoid books fc . dd over
+                # it with the velocity vh; the mean velocity is (v + vh) / 2.
+                # This matters for an impact at the start: a kinematic wall
+                # stops the nodes on it within this half step.
+                E["contact"] += 0.25 * step_now * float(np.sum(fc * (vfull - vh)))
             frame()
             fi_new = np.zeros((nn, dim))
             while self.t < t_end - 1e-12 * step:
@@ -804,6 +818,7 @@ class Model:
                 a = self._accelerations(fi_new, fe_new, fc_new)
                 step_next = next_step(self.t)
                 hh = 0.5 * (step_now + step_next)
+                self._constrain(self.t, vh, a, hh, step_next, fc_new)
                 vh_new = vh + hh * a
                 self._prescribe_half(vh_new, self.t, step_next)
                 a_fix = (vh_new.reshape(-1)[fix] - vh.reshape(-1)[fix]) / hh
@@ -879,6 +894,13 @@ class Model:
         for ct in self.contacts:
             ct.add_force(self, t, dt, f)
         return f
+
+    def _constrain(self, t, vh, a, hh, dt, fc):
+        """Kinematic contacts (``method="constraint"``): their forces into fc
+        and a, from the trial velocities vh + hh a over the step dt."""
+        for ct in self.contacts:
+            if ct.method == "constraint":
+                ct.add_constraint(self, t, vh, a, hh, dt, fc, self._inv_m)
 
     def _contact_work(self, fc, fc_new, dd):
         if not self.contacts:
