@@ -18,6 +18,8 @@ from skfem_meshfree.explicit import (
     smooth_ramp,
 )
 
+from .helpers import load_example
+
 Q1 = skfem.ElementVector(skfem.ElementQuad1())
 K2 = 2 / np.sqrt(3)  # plane-strain flow stress 2k over sigma_y
 
@@ -307,3 +309,26 @@ def test_tools_gap_and_motion():
         RigidCircle([0, 0, 0], 1.0)
     with pytest.raises(ValueError):
         RigidPlane([0, 0], [0, 0])
+
+
+def test_kinematic_circle_punch_matches_the_penalty_one():
+    """The forging set-up (examples/forging.py) on a 20 x 15 mesh, coupled,
+    punch to 0.2 in: the kinematic punch (method="constraint") gives the
+    penalty punch's force within 1% (measured 0.2%) with no penetration (a
+    circle: the node moved along the normal at its predicted point lands on
+    it), and an energy balance below 1e-3 (measured 1.8e-4; penalty 2.1e-5)."""
+    fg = load_example("forging")
+    forces = {}
+    for method in ("penalty", "constraint"):
+        m, bases, model, top = fg.build(20, True)
+        velocity, time_at = fg.punch_motion(40.0)
+        punch = RigidCircle([0.0, fg.H + fg.R], fg.R, velocity=velocity)
+        kw = {} if method == "penalty" else {"method": "constraint"}
+        model.add_contact(punch, top, friction=fg.FRICTION, name="punch", **kw)
+        r = model.run(time_at(0.2), progress=False, record_every=20)
+        s = fg.H + fg.R - r.tool_position["punch"][:, 1]
+        F = 2 * np.abs(r.contact_force["punch"][:, 1])
+        forces[method] = np.interp([0.1, 0.15, 0.2], s, F)
+        assert r.energy["balance"][5:].max() < 1e-3
+    assert r.contact_penetration["punch"] < 1e-12
+    assert np.abs(forces["constraint"] / forces["penalty"] - 1).max() < 0.01

@@ -44,7 +44,9 @@ velocity update's step), friction by the force that stops the tangential
 slip over the step, capped at :math:`\mu |f_n|`.  No penetration beyond the
 curvature of the tool over one step, no spring in the stable step; the
 kinetic energy the wall takes from the nodes it stops is contact work, as
-with the springs.
+with the springs.  A node in two kinematic contacts at once (a corner
+between two tools) is corrected by each in turn, in the order they were
+added; the later one can push it back into the earlier one's tool.
 """
 import time as _time
 
