@@ -90,8 +90,11 @@ def row_2d(model, nodes, direct_max, warm):
 
     n = int(round(np.sqrt(nodes))) - 1
     if warm:  # compile the numba kernels and import pyamg outside the timing
-        _, wb, _ = _bases_2d(model, 8)
+        # 32 x 32 cells: the mf10 strip (3 cells wide) has particles, so the RK
+        # kernels run here (on 8 x 8 it had none, and the timed build loaded them)
+        _, wb, _ = _bases_2d(model, 32)
         Kw = skfem.asm(BilinearForm(lambda u, v, w: dot(grad(u), grad(v))), wb)
+        skfem.asm(LinearForm(lambda v, w: w.x[0] * v), wb)
         solver("amg", tol=1e-10)(Kw + sp.identity(Kw.shape[0]), np.ones(Kw.shape[0]))
     base = rss_mb()
     peak = PeakMemory()

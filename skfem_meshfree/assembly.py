@@ -19,6 +19,10 @@ matrix's sparsity pattern (node-pair blocks, computed once per basis and kept
 here, in a weak dictionary keyed by the basis' read-only
 :class:`~skfem_meshfree.layout.CellLayout`).
 
+Linear forms take the same route (``LinearForm._assemble`` wrapped; the form
+called on the unit jets of ``v``, see "linear forms" below); their entries
+keep scikit-fem's layout and equal its values to round-off.
+
 It is installed by wrapping ``BilinearForm._assemble``: a call whose trial
 basis is a :class:`~skfem_meshfree.layout.LayoutBasis` (a
 :class:`~skfem_meshfree.MeshfreeBasis` or
@@ -57,6 +61,7 @@ import numpy as np
 from skfem.assembly.form.bilinear_form import BilinearForm
 from skfem.assembly.form.coo_data import COOData
 from skfem.assembly.form.form import FormExtraParams
+from skfem.assembly.form.linear_form import LinearForm
 from skfem.element import DiscreteField
 
 from .layout import LayoutBasis, node_dofs
@@ -240,18 +245,24 @@ def _pattern(loc_nodes, counts, nnodes):
     return indptr, indices
 
 
-@numba.njit(cache=True)
-def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
-    """out[pos(l, k), cv, cu] += sum_q sum_ts S_k[t] D[(cu,t),(cv,s)] S_l[s]."""
-    nb, nt = loc_nodes.shape
+@numba.njit(cache=True, nogil=True)
+def _accumulate_rows(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out, cells,
+                     rlo, rhi):
+    """out[pos(l, k), cv, cu] += sum_q sum_ts S_k[t] D[(cu,t),(cv,s)] S_l[s], for
+    the cells ``cells`` (ascending) and the rows (nodes) ``rlo:rhi`` only."""
+    nb = loc_nodes.shape[0]
     dim = G.shape[1]
     nq = V.shape[2]
     ntj = 1 + dim
     S = np.empty((nb, ntj))
     P = np.empty((nb, ncomp, ntj, ncomp))
     Lb = np.empty((nb, nb, ncomp, ncomp))
-    for e in range(nt):
+    mine = np.empty(nb, dtype=np.bool_)
+    for e in cells:
         n = counts[e]
+        for l in range(n):
+            row = loc_nodes[l, e]
+            mine[l] = rlo <= row < rhi
         for k in range(n):
             for l in range(n):
                 for cv in range(ncomp):
@@ -272,6 +283,8 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
                             P[k, cv, s, cu] = v
             for k in range(n):
                 for l in range(n):
+                    if not mine[l]:
+                        continue
                     for cv in range(ncomp):
                         for cu in range(ncomp):
                             v = 0.0
@@ -279,6 +292,8 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
                                 v += S[l, s] * P[k, cv, s, cu]
                             Lb[k, l, cv, cu] += v
         for l in range(n):
+            if not mine[l]:
+                continue
             row = loc_nodes[l, e]
             a = indptr[row]
             b = indptr[row + 1]
@@ -295,6 +310,41 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out):
                 for cv in range(ncomp):
                     for cu in range(ncomp):
                         out[pos, cv, cu] += Lb[k, l, cv, cu]
+
+
+def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out, threads=None):
+    """out[pos(l, k), cv, cu] += sum_q sum_ts S_k[t] D[(cu,t),(cv,s)] S_l[s].
+
+    With several ``threads`` each takes a range of rows (nodes, of about equal
+    pattern entries) and the cells that touch it, in ascending order, and adds
+    only into its rows (a cell on the edge of two ranges has its cell matrix
+    computed by both, each for its own rows).  Every entry of ``out`` so
+    receives its cells' terms in ascending cell order, by the same operations,
+    as one thread adding cell by cell: the result does not depend on the
+    thread count, to the last bit.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .blocks import default_threads
+    nb, nt = loc_nodes.shape
+    if nt == 0:
+        return
+    nrows = len(indptr) - 1
+    threads = max(1, default_threads() if threads is None else int(threads))
+    args = (loc_nodes, counts, V, G, D, ncomp, indptr, indices, out)
+    if threads == 1 or nt < 2 * threads:
+        _accumulate_rows(*args, np.arange(nt), 0, nrows)
+        return
+    cuts = np.searchsorted(indptr, np.linspace(0, indptr[-1], threads + 1)[1:-1])
+    rcuts = [0, *[int(c) for c in cuts], nrows]
+    # padding repeats a cell's first node, so these are the cells' node ranges
+    cmin, cmax = loc_nodes.min(axis=0), loc_nodes.max(axis=0)
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        futs = [pool.submit(_accumulate_rows, *args,
+                            np.flatnonzero((cmax >= lo) & (cmin < hi)), lo, hi)
+                for lo, hi in zip(rcuts[:-1], rcuts[1:]) if hi > lo]
+        for f in futs:
+            f.result()
 
 
 #: layout -> its node-pair pattern, kept while the layout (its basis) lives
@@ -508,3 +558,130 @@ _elemental.__doc__ = ((_generic_elemental.__doc__ or "")
 _elemental.__wrapped__ = _generic_elemental
 BilinearForm._assemble = _assemble
 BilinearForm.elemental = _elemental
+
+
+# -- linear forms ------------------------------------------------------------------
+#
+# A linear form is, at every point, a linear function of the jet of v:
+# l(v)(x_g) = sum_b c_b(x_g) v_b with c_b = l(e_b), so it is called on the
+# (ncomp (1 + dim)) unit jets (3 calls for a 2D scalar field, against one per
+# local function, 16 for n = 1, c = 2, on scikit-fem's path) and contracted with
+# the shape functions in numba.  The entries keep scikit-fem's layout (one per
+# local function and cell, local function by local function), so elemental
+# vectors and the COO sums of several bases are unchanged; the values equal the
+# generic path's to round-off (c_b carries the point measure, so the product
+# is rounded in another order: 1e-16 relative per entry).  Guarded like the
+# bilinear path: a form that is not linear in v (a random combination of unit
+# jets against the contraction) or that fails on the jets goes to scikit-fem's
+# generic path, quietly (that path gives what it gave before).
+
+#: basis -> {form function -> (linear, detail)}, weak on both keys
+_LINEAR_VERDICTS = weakref.WeakKeyDictionary()
+
+
+@numba.njit(cache=True, nogil=True)
+def _contract_linear(counts, V, G, C, ncomp, out):
+    """out[ncomp k + cv, e] = sum_q sum_s C[cv (1 + dim) + s, e, q] S_k[s](e, q)."""
+    nt = V.shape[1]
+    dim = G.shape[1]
+    nq = V.shape[2]
+    ntj = 1 + dim
+    for e in range(nt):
+        for k in range(counts[e]):
+            for cv in range(ncomp):
+                acc = 0.0
+                for q in range(nq):
+                    v = C[cv * ntj, e, q] * V[k, e, q]
+                    for d in range(dim):
+                        v += C[cv * ntj + 1 + d, e, q] * G[k, d, e, q]
+                    acc += v
+                out[ncomp * k + cv, e] = acc
+
+
+def jet_vector(form, basis, wdict):
+    r""":math:`c_\beta = l(e_\beta)` times the point measure, (nj, ncells, nq)."""
+    jets = unit_jets(basis)
+    dx = basis.dx
+    C = np.empty((len(jets),) + dx.shape)
+    for b, jet in enumerate(jets):
+        C[b] = np.broadcast_to(np.asarray(form.form(*jet, wdict), dtype=np.float64), dx.shape)
+    C *= dx
+    return C
+
+
+def check_linear(form, basis, C, wdict, seed=0):
+    """Whether ``form`` is linear in ``v`` on ``basis``: ``(ok, detail)``, as
+    :func:`check_bilinear` (one form call on a random combination of unit
+    jets, compared pointwise with the contraction of ``C``)."""
+    rng = np.random.default_rng(seed)
+    nj = C.shape[0]
+    dx = basis.dx
+    b = rng.uniform(-1.0, 1.0, (nj,) + dx.shape)
+    with np.errstate(all="ignore"):
+        try:
+            lhs = form.form(_jet_combination(b, basis), wdict)
+            lhs = np.broadcast_to(np.asarray(lhs, dtype=np.float64) * dx, dx.shape)
+        except Exception as exc:  # noqa: BLE001 - any failure means: not verified
+            return False, f"it raised {type(exc).__name__} ({exc})"
+        rhs = np.einsum("a...,a...->...", C, b)
+        scale = np.abs(C).max(axis=0) * np.abs(b).sum(axis=0)
+        err = np.abs(lhs - rhs)
+        tol = BILINEAR_RTOL * (scale + np.abs(lhs)) + 1e-14 * scale.max(initial=0.0)
+        bad = ~(err <= tol)
+    if bad.any():
+        return False, f"not linear in v at {int(bad.sum())} of {bad.size} points"
+    return True, ""
+
+
+def _fast_linear(form, basis, kwargs):
+    """COO triplets of a linear form by the jet contraction, or None (the
+    form is not linear in v, or fails on the jets: the generic path)."""
+    try:
+        table = _LINEAR_VERDICTS.get(basis)
+        if table is None:
+            table = _LINEAR_VERDICTS[basis] = weakref.WeakKeyDictionary()
+        key = form.form
+        verdict = table.get(key)
+    except TypeError:
+        table = key = verdict = None
+    if verdict is not None and not verdict[0]:
+        return None
+    wdict = _parameters(form, basis, kwargs)
+    try:
+        C = jet_vector(form, basis, wdict)
+    except Exception:  # noqa: BLE001 - the generic path raises what it raises
+        return None
+    if verdict is None:
+        verdict = check_linear(form, basis, C, wdict)
+        if table is not None:
+            try:
+                table[key] = verdict
+            except TypeError:
+                pass
+        if not verdict[0]:
+            logger.debug("linear form '%s' takes the generic path: %s",
+                         getattr(form.form, "__name__", "form"), verdict[1])
+            return None
+    lay = basis.layout
+    nc = basis.ncomp
+    out = np.zeros((nc * lay.loc_nodes.shape[0], lay.ncells))
+    _contract_linear(lay.counts, lay.V, lay.G, C, nc, out)
+    rows = np.asarray(basis.element_dofs).ravel()
+    return np.array([rows]), out.ravel(), (basis.N,), (basis.Nbfun,)
+
+
+_generic_linear = getattr(LinearForm._assemble, "__wrapped__", LinearForm._assemble)
+
+
+def _assemble_linear(self, ubasis, vbasis=None, **kwargs):
+    if (isinstance(ubasis, LayoutBasis) and vbasis is None and _STATE["enabled"]
+            and np.dtype(self.dtype) == np.float64):
+        out = _fast_linear(self, ubasis, kwargs)
+        if out is not None:
+            return out
+    return _generic_linear(self, ubasis, vbasis, **kwargs)
+
+
+_assemble_linear.__doc__ = _generic_linear.__doc__
+_assemble_linear.__wrapped__ = _generic_linear
+LinearForm._assemble = _assemble_linear

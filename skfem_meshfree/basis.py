@@ -30,6 +30,7 @@ from .zones import (
     Order2BoundaryWarning,
     SupportOverlapWarning,
     Zone,
+    ZoneTopology,
     check_support_shape,
     normalized_support,
 )
@@ -169,13 +170,21 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         if integration is None:  # LBI, unless a Gauss order is asked for
             integration = "gauss" if intorder is not None else "lbi"
         tind = zone_elements(mesh, elements)
-        check_zone_mesh(mesh, scalar, tind)  # before scikit-fem maps the mesh
-        super().__init__(mesh, elem, None, intorder, None, mesh.refdom)
+        topology = ZoneTopology(mesh, tind)  # the zone's facets, not the mesh's
+        check_zone_mesh(mesh, scalar, tind, topology)  # before scikit-fem maps the mesh
+        # the DOF locations are the nodes (one DOF per node and component):
+        # written here, not mapped cell by cell over the whole mesh as scikit-fem
+        # does (the same values, to the last bit: tests/test_basis.py)
+        super().__init__(mesh, elem, None, intorder, None, mesh.refdom,
+                         disable_doflocs=True)
+        self.doflocs = np.zeros((mesh.dim(), self.N))
+        for nd in self.dofs.nodal_dofs:
+            self.doflocs[:, nd] = mesh.p
         self.integration, self.intorder = integration, intorder
         segment_rule(segment_points)  # validates
         self.segment_points = int(segment_points)
         self._zone = zone = Zone(mesh, scalar, tind, boundary, support, self.mapping,
-                                 support_shape=support_shape)
+                                 support_shape=support_shape, topology=topology)
         for message, category in zone.order_warnings(int(order)):
             warnings.warn(message, category, stacklevel=2)
         self._shape = shape = CoupledShapeFunctions(zone, order, kernel)

@@ -222,7 +222,7 @@ def _jacobian_dets(p, t, G, diam):
     return det
 
 
-def check_zone_mesh(mesh, elem, tind):
+def check_zone_mesh(mesh, elem, tind, topology=None):
     """Refuse zone meshes that would give wrong shape functions silently.
 
     Checks, in this order: finite coordinates of the zone nodes; no two zone
@@ -233,9 +233,16 @@ def check_zone_mesh(mesh, elem, tind):
     fails on them); no two neighbouring simplices on the same
     side of their shared facet (an inverted simplex: a fold).  Raises
     :class:`InvalidMeshError` naming the node or element.
+
+    ``topology``: the zone's :class:`~skfem_meshfree.zones.ZoneTopology`
+    (built here if not given): edges and facets are those of the zone's
+    elements, so nothing is built over the whole mesh.
     """
     if len(tind) == 0:
         return
+    if topology is None:
+        from .zones import ZoneTopology
+        topology = ZoneTopology(mesh, tind)
     dim = mesh.dim()
     present = np.zeros(mesh.nvertices, dtype=bool)
     present[mesh.t[:, tind]] = True
@@ -249,7 +256,7 @@ def check_zone_mesh(mesh, elem, tind):
             f"({int(bad.sum())} such node(s)); fix the mesh's coordinates.")
     pv = p[:, mesh.t[:, tind]]  # (dim, nv, ne)
     diam = _diameters(pv)
-    _check_coincident(mesh, nodes, tind)
+    _check_coincident(mesh, nodes, topology.edges)
     # Jacobians in coordinates relative to vertex 0 and scaled by the cell's
     # diameter (O(1) for a well-shaped cell): simplices at a vertex (constant),
     # quadrilaterals and hexahedra at their vertices (for a bilinear map the
@@ -284,15 +291,15 @@ def check_zone_mesh(mesh, elem, tind):
             f"{mesh.t[:, tind[k]].tolist()}; {int(tangled.sum())} such element(s); a "
             "non-convex quadrilateral folds at its reflex corner); untangle or remesh it.")
     if nloc == dim + 1:  # simplices: no neighbour may overlap (exact test)
-        _check_folds(mesh, tind)
+        _check_folds(mesh, topology)
 
 
-def _check_coincident(mesh, nodes, tind):
+def _check_coincident(mesh, nodes, e):
+    """No two of the zone's ``nodes`` closer than :data:`COINCIDENT_TOL` times
+    the median length of the edges ``e`` (2, n) between them (the zone
+    elements' edges)."""
     from scipy.spatial import cKDTree
-
-    from .neighbours import mesh_edges
     x = mesh.p[:, nodes].T
-    e = mesh_edges(mesh)
     inzone = np.zeros(mesh.nvertices, dtype=bool)
     inzone[nodes] = True
     e = e[:, inzone[e[0]] & inzone[e[1]]]
@@ -316,19 +323,34 @@ def _check_coincident(mesh, nodes, tind):
             "not supported inside a meshfree zone.")
 
 
-def _check_folds(mesh, tind):
+def _zone_f2t(topology):
+    """Elements on either side of each facet of the zone's elements, ``(2,
+    nfacets)`` (-1 for one side), as scikit-fem's ``mesh.f2t`` lists them for
+    the zone's elements alone (mesh element indices)."""
+    t2f = topology.t2f()
+    e = t2f.ravel()
+    tix = np.tile(topology.tind, t2f.shape[0])
+    e_first, ix_first = np.unique(e, return_index=True)
+    e_last, ix_last = np.unique(e[::-1], return_index=True)
+    ix_last = len(e) - ix_last - 1
+    f2t = np.full((2, topology.facets.shape[1]), -1, dtype=np.int64)
+    f2t[0, e_first] = tix[ix_first]
+    f2t[1, e_last] = tix[ix_last]
+    f2t[1, f2t[0] == f2t[1]] = -1
+    return f2t
+
+
+def _check_folds(mesh, topology):
     """Two zone simplices sharing a facet must lie on its two sides (an
     inverted simplex overlaps its neighbour: the mesh is folded)."""
     dim = mesh.dim()
-    inzone = np.zeros(mesh.nelements, dtype=bool)
-    inzone[tind] = True
-    f2t = mesh.f2t
-    both = (f2t[1] >= 0) & inzone[f2t[0]] & inzone[np.maximum(f2t[1], 0)]
-    find = np.flatnonzero(both)
+    f2t = _zone_f2t(topology)
+    find = np.flatnonzero(f2t[1] >= 0)
     if len(find) == 0:
         return
     t0, t1 = f2t[0, find], f2t[1, find]
-    fp = mesh.p[:, mesh.facets[:, find]]  # (dim, nfv, nf)
+    facets = topology.facets
+    fp = mesh.p[:, facets[:, find]]  # (dim, nfv, nf)
     f0 = fp.mean(axis=1)
     if dim == 1:
         n = np.ones((1, len(find)))
@@ -339,15 +361,14 @@ def _check_folds(mesh, tind):
         u, v = fp[:, 1] - fp[:, 0], fp[:, 2] - fp[:, 0]
         n = np.cross(u.T, v.T).T
     n = n / np.maximum(np.linalg.norm(n, axis=0), np.finfo(float).tiny)
-    c = mesh.p[:, mesh.t].mean(axis=1)  # element centroids
-    s0 = (n * (c[:, t0] - f0)).sum(axis=0)
-    s1 = (n * (c[:, t1] - f0)).sum(axis=0)
+    s0 = (n * (mesh.p[:, mesh.t[:, t0]].mean(axis=1) - f0)).sum(axis=0)
+    s1 = (n * (mesh.p[:, mesh.t[:, t1]].mean(axis=1) - f0)).sum(axis=0)
     fold = s0 * s1 > 0
     if fold.any():
         k = np.flatnonzero(fold)[0]
         raise InvalidMeshError(
             f"elements {t0[k]} and {t1[k]} of the meshfree zone lie on the same side of "
-            f"their shared facet (nodes {mesh.facets[:, find[k]].tolist()}): the mesh is "
+            f"their shared facet (nodes {facets[:, find[k]].tolist()}): the mesh is "
             f"folded (tangled) there ({int(fold.sum())} such facet(s)); untangle or "
             "remesh it.")
 

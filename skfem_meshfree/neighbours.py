@@ -59,7 +59,7 @@ def mesh_edges(mesh):
     return mesh.edges
 
 
-def nodal_spacing(mesh, nodes=None):
+def nodal_spacing(mesh, nodes=None, edges=None):
     r"""Nodal spacing :math:`h_I`: the longest mesh edge that ends at node I.
 
     This is the length that the normalized support multiplies,
@@ -72,8 +72,12 @@ def nodal_spacing(mesh, nodes=None):
     mesh : skfem.Mesh
     nodes : ndarray, optional
         Node indices; all nodes if omitted.
+    edges : ndarray, optional
+        ``(2, n)`` edges to use instead of :func:`mesh_edges` (any set that
+        holds every edge at ``nodes`` gives the same result, e.g. those of the
+        elements around them: :class:`~skfem_meshfree.zones.ZoneTopology`).
     """
-    e = mesh_edges(mesh)
+    e = mesh_edges(mesh) if edges is None else edges
     length = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
     h = np.zeros(mesh.nvertices)
     np.maximum.at(h, e[0], length)
@@ -81,7 +85,7 @@ def nodal_spacing(mesh, nodes=None):
     return h if nodes is None else h[nodes]
 
 
-def nodal_extent(mesh, nodes=None):
+def nodal_extent(mesh, nodes=None, edges=None):
     r"""Per-direction nodal spacing :math:`h_{I,d}`: the largest extent
     :math:`|x_{J,d} - x_{I,d}|` along axis d of the mesh edges IJ at node I.
 
@@ -101,12 +105,14 @@ def nodal_extent(mesh, nodes=None):
     mesh : skfem.Mesh
     nodes : ndarray, optional
         Node indices; all nodes if omitted.
+    edges : ndarray, optional
+        As :func:`nodal_spacing`'s.
 
     Returns
     -------
     ndarray, (nnodes, dim)
     """
-    e = mesh_edges(mesh)
+    e = mesh_edges(mesh) if edges is None else edges
     ext = np.abs(mesh.p[:, e[0]] - mesh.p[:, e[1]]).T  # (nedges, dim)
     h = np.zeros((mesh.nvertices, mesh.dim()))
     np.maximum.at(h, e[0], ext)
@@ -335,27 +341,25 @@ def _keep_pairs(y, xp, ap, reach, rows, part, shrink, spherical):
 @numba.njit(cache=True, nogil=True)
 def _filter_candidates(x, cell_slot, cptr, cand, xp, ap, spherical):
     """Per point, the candidates of its cell that truly see it (CSR by point);
-    ``ap`` is ``(npart, 1)`` (isotropic) or ``(npart, dim)``."""
+    ``ap`` is ``(npart, 1)`` (isotropic) or ``(npart, dim)``.  One pass over
+    the candidates, into an output sized by their count (a view of it is
+    returned)."""
     npts, dim = x.shape
     ptr = np.zeros(npts + 1, dtype=np.int64)
+    cap = 0
+    for g in range(npts):
+        cap += cptr[cell_slot[g] + 1] - cptr[cell_slot[g]]
+    out = np.empty(cap, dtype=np.int64)
+    o = 0
     for g in range(npts):
         c = cell_slot[g]
-        n = 0
-        for p in range(cptr[c], cptr[c + 1]):
-            I = cand[p]
-            if _inside(x[g], xp[I], ap[I], spherical):
-                n += 1
-        ptr[g + 1] = ptr[g] + n
-    out = np.empty(ptr[npts], dtype=np.int64)
-    for g in range(npts):
-        c = cell_slot[g]
-        o = ptr[g]
         for p in range(cptr[c], cptr[c + 1]):
             I = cand[p]
             if _inside(x[g], xp[I], ap[I], spherical):
                 out[o] = I
                 o += 1
-    return ptr, out
+        ptr[g + 1] = o
+    return ptr, out[:o]
 
 
 @numba.njit(cache=True, inline="always")
@@ -422,10 +426,15 @@ def _cell_boxes(mesh, cells, spherical, directional=False):
     """Distinct cells, the slot of each point's cell, their bounding-box
     centres (dim, nc) and reach (half diagonal or half width; with
     ``directional`` the half widths per coordinate, (nc, dim))."""
-    present = np.zeros(mesh.nelements, dtype=bool)  # distinct cells without sorting
-    present[cells] = True
-    ucells = np.flatnonzero(present)
-    cell_slot = (np.cumsum(present) - 1)[cells]
+    cells = np.asarray(cells, dtype=np.int64)
+    # distinct cells without sorting, over the range the cells span (a block of
+    # a zone: not the whole mesh)
+    lo = int(cells.min()) if cells.size else 0
+    hi = int(cells.max()) + 1 if cells.size else 0
+    present = np.zeros(hi - lo, dtype=bool)
+    present[cells - lo] = True
+    ucells = np.flatnonzero(present) + lo
+    cell_slot = (np.cumsum(present) - 1)[cells - lo]
     pv = mesh.p[:, mesh.t[:, ucells]]  # (dim, nv, nc)
     lo, hi = pv.min(axis=1), pv.max(axis=1)
     centre = 0.5 * (lo + hi)

@@ -33,6 +33,19 @@ logger = logging.getLogger(__name__)
 #: ``benchmarks/bench_scale.py``).
 AUTO_ITERATIVE = 50_000
 KINDS = ("auto", "direct", "amg")
+#: Strength of connection of the AMG hierarchy (pyamg's ``strength`` of
+#: ``smoothed_aggregation_solver``): classical (Ruge-Stueben) strength, an
+#: entry is strong if ``|a_ij| >= theta max_{k != i} |a_ik|`` (pyamg's
+#: ``norm="abs"``), at ``theta = 0.1``.  pyamg's
+#: default, ``("symmetric", {"theta": 0.0})``, keeps every nonzero as a strong
+#: connection, so a meshfree zone's wide stencils (46 nonzeros per row for
+#: n = 1, c = 2) give large aggregates there.  Measured (2D Poisson, n = 1,
+#: c = 2, LBI, CG to 1e-10; benchmarks/bench_scale.py): 10% meshfree at 1e6
+#: nodes 19 -> 15 iterations, at 1.6e5 16 -> 14; pure meshfree at 1.6e5
+#: 18 -> 15; Q1 FE unchanged (11 at 1e6, 9 at 1.6e5); elasticity (pure RK,
+#: 30% RK, Q1; 61 x 61 nodes) 58 -> 56, 94 -> 93, 99 -> 99; stretched grids
+#: of aspect 10 (101 x 101) Q1 51 -> 47, directional RK 42 -> 34.
+AMG_STRENGTH = ("classical", {"theta": 0.1})
 
 
 class SolverError(RuntimeError):
@@ -64,7 +77,8 @@ def is_symmetric(A, tol=1e-10):
     return D.nnz == 0 or abs(D).max() <= tol * max(scale, np.finfo(float).tiny)
 
 
-def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None):
+def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None,
+           strength=None):
     r"""A linear solver for :func:`skfem.solve`: direct, or CG with an AMG
     preconditioner.
 
@@ -89,6 +103,10 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None):
     iterative_from : int, optional
         Size from which ``"auto"`` goes iterative (default
         :data:`AUTO_ITERATIVE`).
+    strength : str or tuple, optional
+        pyamg's strength of connection (``smoothed_aggregation_solver``'s
+        ``strength``), default :data:`AMG_STRENGTH`; ``"symmetric"`` is
+        pyamg's own default.
 
     Returns
     -------
@@ -116,6 +134,7 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None):
     if kind == "amg":
         _pyamg()
     limit = AUTO_ITERATIVE if iterative_from is None else int(iterative_from)
+    strength = AMG_STRENGTH if strength is None else strength
 
     def solve(A, b, x0=None, **kwargs):
         A = sp.csr_matrix(A)
@@ -136,13 +155,13 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None):
         if method == "direct":
             solve.iterations = solve.residual = None
             return spsolve(A.tocsc(), b)
-        return _amg_cg(A, b, x0, tol, int(maxiter), B, solve)
+        return _amg_cg(A, b, x0, tol, int(maxiter), B, solve, strength)
 
     solve.method = solve.iterations = solve.residual = None
     return solve
 
 
-def _amg_cg(A, b, x0, tol, maxiter, B, info):
+def _amg_cg(A, b, x0, tol, maxiter, B, info, strength=AMG_STRENGTH):
     """CG with a smoothed-aggregation AMG preconditioner; raises
     :class:`SolverError` unless the relative residual reaches ``tol``."""
     pyamg = _pyamg()
@@ -153,7 +172,7 @@ def _amg_cg(A, b, x0, tol, maxiter, B, info):
     if nb == 0.0:
         info.iterations, info.residual = 0, 0.0
         return np.zeros_like(b)
-    ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="symmetric")
+    ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="symmetric", strength=strength)
     res = []
     x = ml.solve(b, x0=x0, tol=tol, maxiter=maxiter, accel="cg", residuals=res)
     rel = float(np.linalg.norm(b - A @ x) / nb)

@@ -60,6 +60,95 @@ class SupportOverlapWarning(UserWarning):
     """
 
 
+class ZoneTopology:
+    """Facets and edges of a set of elements alone, not of the whole mesh.
+
+    scikit-fem builds ``mesh.facets``/``mesh.t2f`` (and ``mesh.edges`` in
+    3D) for every element of the mesh, which at 1e6 nodes costs about as much
+    as a 10% meshfree zone's own set-up; a zone needs those of its elements
+    only.  The entities here are those of ``tind``, numbered in the mesh's own
+    order (lexicographic in their sorted nodes, as scikit-fem numbers them), so
+    that ranks among any subset of them are the mesh's ranks and every result
+    built on them (zone boundary nodes, LBI's side keys, nodal spacings) is
+    the same as with the mesh's entities, to the last bit.  Each entity lists
+    its nodes ascending (scikit-fem lists a hexahedron's facets in their cycle
+    order instead; only their node sets are read here).
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+    tind : ndarray
+        The elements.
+    """
+
+    def __init__(self, mesh, tind):
+        self.mesh = mesh
+        self.tind = np.asarray(tind, dtype=np.int64)
+        self._facets = self._t2f = self._edges = self._pos = None
+
+    def _build(self, indices):
+        """Sorted entities (nv, n) of the elements and their element map
+        (len(indices), nelems), as ``Mesh.build_entities``."""
+        t = self.mesh.t[:, self.tind]
+        if t.shape[1] == 0:
+            return (np.zeros((len(indices[0]), 0), dtype=np.int64),
+                    np.zeros((len(indices), 0), dtype=np.int64))
+        if len(indices[0]) == 2:  # one integer key per edge: no row sort
+            a = np.concatenate([t[i] for i, _ in indices])
+            b = np.concatenate([t[j] for _, j in indices])
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            n = np.int64(self.mesh.nvertices)
+            u, inv = np.unique(lo * n + hi, return_inverse=True)
+            ent = np.ascontiguousarray(np.array([u // n, u % n]))
+            return ent, inv.reshape(len(indices), t.shape[1])
+        return type(self.mesh).build_entities(t, indices)
+
+    @property
+    def facets(self):
+        """Facets ``(nfv, nfacets)`` of the elements, nodes ascending."""
+        if self._facets is None:
+            self.t2f()
+        return self._facets
+
+    def t2f(self, cells=None):
+        """Facets (numbers into :attr:`facets`) of ``cells`` (mesh element
+        indices, all of ``tind`` by default), ``(facets per element, ncells)``."""
+        if self._t2f is None:
+            self._facets, self._t2f = self._build(self.mesh.elem.refdom.facets)
+        if cells is None:
+            return self._t2f
+        return self._t2f[:, self.positions(cells)]
+
+    def positions_or_missing(self, cells):
+        """Positions of mesh elements ``cells`` in ``tind``, -1 for others."""
+        if self._pos is None:
+            self._pos = np.full(self.mesh.nelements, -1, dtype=np.int64)
+            self._pos[self.tind] = np.arange(len(self.tind))
+        return self._pos[np.asarray(cells, dtype=np.int64)]
+
+    def positions(self, cells):
+        """Positions of mesh elements ``cells`` in ``tind`` (ValueError for a
+        cell that is not one of them)."""
+        pos = self.positions_or_missing(cells)
+        if pos.size and pos.min() < 0:
+            raise ValueError("ZoneTopology: a cell is not one of its elements.")
+        return pos
+
+    @property
+    def edges(self):
+        """Edges ``(2, nedges)`` of the elements, as
+        :func:`~skfem_meshfree.neighbours.mesh_edges` gives the mesh's."""
+        if self._edges is None:
+            dim = self.mesh.dim()
+            if dim == 1:
+                self._edges = self.mesh.t[:2, self.tind]
+            elif dim == 2:
+                self._edges = self.facets
+            else:
+                self._edges = self._build(self.mesh.elem.refdom.edges)[0]
+        return self._edges
+
+
 def _node_mask(mesh, cells):
     """Boolean mask over the mesh's nodes: the nodes of ``cells`` (indices or
     a mask over the elements); a mask, not ``np.unique``: O(N) on big meshes."""
@@ -80,19 +169,25 @@ def interface_nodes(mesh, tind):
     return np.flatnonzero(_node_mask(mesh, tind) & _node_mask(mesh, ~inside))
 
 
-def zone_boundary_nodes(mesh, tind):
-    """Nodes on the boundary of the zone ``tind`` (its facets seen once)."""
+def zone_boundary_nodes(mesh, tind, topology=None, interface=None):
+    """Nodes on the boundary of the zone ``tind`` (its facets seen once).
+
+    ``topology`` (a :class:`ZoneTopology` of ``tind``) and ``interface``
+    (:func:`interface_nodes`) are computed here if not given; with the
+    zone's own facets nothing is built over the whole mesh."""
     if len(tind) == 0:
         return np.zeros(0, dtype=np.int64)
-    counts = np.bincount(mesh.t2f[:, tind].ravel(), minlength=mesh.facets.shape[1])
+    top = ZoneTopology(mesh, tind) if topology is None else topology
+    facets = top.facets
+    counts = np.bincount(top.t2f().ravel(), minlength=facets.shape[1])
     bfacets = np.flatnonzero(counts == 1)
     mask = np.zeros(mesh.nvertices, dtype=bool)
-    mask[mesh.facets[:, bfacets]] = True
-    mask[interface_nodes(mesh, tind)] = True
+    mask[facets[:, bfacets]] = True
+    mask[interface_nodes(mesh, tind) if interface is None else interface] = True
     return np.flatnonzero(mask)
 
 
-def classify_nodes(mesh, tind, boundary="fe"):
+def classify_nodes(mesh, tind, boundary="fe", topology=None, interface=None):
     """Split the nodes of a meshfree zone into particles and FE nodes.
 
     Parameters
@@ -103,6 +198,9 @@ def classify_nodes(mesh, tind, boundary="fe"):
     boundary : {"fe", "interface"}
         ``"fe"``: eq. (17), every zone-boundary node keeps its FE function;
         ``"interface"``: eq. (1)-(4), only nodes shared with other zones do.
+    topology, interface : optional
+        The zone's :class:`ZoneTopology` and :func:`interface_nodes`, if
+        already known.
 
     Returns
     -------
@@ -113,10 +211,12 @@ def classify_nodes(mesh, tind, boundary="fe"):
         raise ValueError(f"boundary={boundary!r}; use 'fe' (eq. 17, FE functions "
                          "on the whole zone boundary) or 'interface' (eq. 1-4).")
     nodes = zone_nodes(mesh, tind)
+    if interface is None:
+        interface = interface_nodes(mesh, tind)
     if boundary == "fe":
-        fe = zone_boundary_nodes(mesh, tind)
+        fe = zone_boundary_nodes(mesh, tind, topology, interface)
     else:
-        fe = interface_nodes(mesh, tind)
+        fe = interface
     return np.setdiff1d(nodes, fe), fe
 
 
@@ -139,6 +239,17 @@ def normalized_support(order, support):
     return support
 
 
+def _cell_diameters(mesh, cells):
+    """Largest vertex distance of each of the elements ``cells``."""
+    pv = mesh.p[:, mesh.t[:, cells]]  # (dim, nverts, ncells)
+    nv = pv.shape[1]
+    d = np.zeros(pv.shape[2])
+    for i in range(nv):
+        for j in range(i + 1, nv):
+            d = np.maximum(d, np.sqrt(((pv[:, i] - pv[:, j]) ** 2).sum(axis=0)))
+    return d
+
+
 def _margin(local, simplex):
     """Smallest reference-coordinate distance of points ``local`` (npts, dim)
     to the element's boundary (negative outside, NaN if unmapped)."""
@@ -158,14 +269,14 @@ def check_support_shape(support_shape):
     return support_shape
 
 
-def nodal_lengths(mesh, nodes, support_shape="isotropic"):
+def nodal_lengths(mesh, nodes, support_shape="isotropic", edges=None):
     """The lengths that the normalized support multiplies at ``nodes``:
     :func:`~skfem_meshfree.neighbours.nodal_spacing` ``(n,)`` for
     ``"isotropic"``, :func:`~skfem_meshfree.neighbours.nodal_extent`
-    ``(n, dim)`` for ``"directional"``."""
+    ``(n, dim)`` for ``"directional"`` (over ``edges``, default the mesh's)."""
     if check_support_shape(support_shape) == "isotropic":
-        return nodal_spacing(mesh, nodes)
-    return nodal_extent(mesh, nodes)
+        return nodal_spacing(mesh, nodes, edges=edges)
+    return nodal_extent(mesh, nodes, edges=edges)
 
 
 #: Largest median supports, in node rows (:func:`support_rows`), before
@@ -189,7 +300,7 @@ OVERLAP_ROWS = {1: {0: (3.5, 3.5), 1: (3.5, 3.5), 2: (3.9, 3.9)},
                 3: {0: (2.9, 3.4), 1: (2.9, 3.4), 2: (3.4, 3.8)}}
 
 
-def support_rows(mesh, nodes, a):
+def support_rows(mesh, nodes, a, edges=None):
     r"""How many node rows the support of each node spans along its shortest and
     its longest direction.
 
@@ -208,6 +319,11 @@ def support_rows(mesh, nodes, a):
       :math:`\sum_d u_d^2 a_d^2`, whatever the rotation) in edge lengths; it
       overestimates where a node has one short edge (jittered, graded meshes).
 
+    ``edges`` (2, n): the edges to use, default the mesh's
+    (:func:`~skfem_meshfree.neighbours.mesh_edges`); any set holding every
+    edge at ``nodes`` gives the same result (a zone's particles: the edges of
+    its elements, :attr:`ZoneTopology.edges`).
+
     Returns
     -------
     short, long : ndarray, (n,)
@@ -218,9 +334,9 @@ def support_rows(mesh, nodes, a):
     a = np.asarray(a, dtype=np.float64)
     dim = mesh.dim()
     ad = np.broadcast_to(a[:, None] if a.ndim == 1 else a, (len(nodes), dim))
-    ext = nodal_extent(mesh, nodes)
+    e = mesh_edges(mesh) if edges is None else edges
+    ext = nodal_extent(mesh, nodes, edges=e)
     ratio = np.divide(ad, ext, out=np.full(ad.shape, np.inf), where=ext > 0)
-    e = mesh_edges(mesh)
     v = (mesh.p[:, e[1]] - mesh.p[:, e[0]]).T  # (nedges, dim)
     length = np.linalg.norm(v, axis=1)
     full = np.zeros((mesh.nvertices, dim))
@@ -251,6 +367,8 @@ class Zone:
         Normalized support c: :math:`a_I = c\\,h_I`.
     mapping : skfem Mapping
         The mesh's mapping (what ``CellBasis.mapping`` is).
+    topology : ZoneTopology, optional
+        The facets and edges of ``tind`` (built here if not given).
     support_shape : {"isotropic", "directional"}
         ``"isotropic"`` (the default): one radius per particle,
         :math:`a_I = c\\,h_I` with :math:`h_I` the longest mesh edge at node I
@@ -287,37 +405,44 @@ class Zone:
     """
 
     def __init__(self, mesh, elem, tind, boundary, support, mapping,
-                 support_shape="isotropic"):
+                 support_shape="isotropic", topology=None):
         self.mesh, self.elem, self.mapping = mesh, elem, mapping
         self.tind = np.asarray(tind, dtype=np.int64)
         self.boundary = boundary
         self.support = float(support)
         self.support_shape = check_support_shape(support_shape)
         self.dim = mesh.dim()
-        self.particles, self.fe_nodes = classify_nodes(mesh, self.tind, boundary)
+        # the zone's own facets and edges: nothing is built over the whole mesh
+        self.topology = (ZoneTopology(mesh, self.tind) if topology is None
+                         else topology)
+        self.interface = interface_nodes(mesh, self.tind)
+        self.particles, self.fe_nodes = classify_nodes(
+            mesh, self.tind, boundary, self.topology, self.interface)
         self.is_fe = np.zeros(mesh.nvertices, dtype=bool)
         self.is_fe[self.fe_nodes] = True
-        self.h = nodal_lengths(mesh, self.particles, self.support_shape)
+        # every edge at a particle is an edge of a zone element
+        self.h = nodal_lengths(mesh, self.particles, self.support_shape,
+                               edges=self.topology.edges)
         self.a = self.support * self.h
         self.xp = np.ascontiguousarray(mesh.p[:, self.particles].T)
         self.xf = np.ascontiguousarray(mesh.p.T)
-        self.interface = interface_nodes(mesh, self.tind)
         self.simplex = mesh.refdom.nnodes == self.dim + 1
         self._diam = None
         self._centroid_tree = None
 
     def cell_diameter(self, cells):
         """Largest vertex distance of each cell (the monomial scale's base);
-        computed once for the whole mesh, then looked up."""
+        computed once for the zone's cells, then looked up (other cells of the
+        mesh are computed when asked for)."""
         if self._diam is None:
-            pv = self.mesh.p[:, self.mesh.t]  # (dim, nverts, nelements)
-            nv = pv.shape[1]
-            d = np.zeros(pv.shape[2])
-            for i in range(nv):
-                for j in range(i + 1, nv):
-                    d = np.maximum(d, np.sqrt(((pv[:, i] - pv[:, j]) ** 2).sum(axis=0)))
-            self._diam = d
-        return self._diam[cells]
+            self._diam = _cell_diameters(self.mesh, self.tind)
+        cells = np.asarray(cells, dtype=np.int64)
+        pos = self.topology.positions_or_missing(cells)
+        out = self._diam[np.maximum(pos, 0)]
+        missing = pos < 0
+        if missing.any():
+            out[missing] = _cell_diameters(self.mesh, cells[missing])
+        return out
 
     def node_cells(self, nodes):
         """A zone element containing each node, and the node's local coordinates
@@ -432,7 +557,8 @@ class Zone:
         ``(short, long)`` (zeros without particles)."""
         if len(self.particles) == 0:
             return 0.0, 0.0
-        short, long = support_rows(self.mesh, self.particles, self.a)
+        short, long = support_rows(self.mesh, self.particles, self.a,
+                                   edges=self.topology.edges)
         return float(np.median(short)), float(np.median(long))
 
     def overlap_warning(self, order):

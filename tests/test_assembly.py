@@ -71,3 +71,74 @@ def test_fe_bases_are_untouched():
     fe = skfem.Basis(m, element_for("quad"))
     fast, slow = both_paths(laplace, fe)
     assert (fast != slow).nnz == 0
+
+
+@pytest.mark.parametrize("ncomp", [1, 2])
+def test_contraction_by_row_ranges_in_threads_is_the_one_thread_sum(ncomp):
+    """Threads take ranges of rows and the cells touching them; every entry
+    still gets its cells' terms in cell order, so the matrix is the same to
+    the last bit for any thread count (and equals the plain cell-by-cell sum
+    of the module's first kernel, which the one-thread path is)."""
+    from skfem_meshfree import assembly as A
+    m = make_mesh("quad", n=16, jitter=0.2)
+    e = skfem.ElementQuad1() if ncomp == 1 else skfem.ElementVector(skfem.ElementQuad1())
+    b = MeshfreeBasis(m, e, elements=np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0])
+    form = laplace if ncomp == 1 else linear_elasticity(*lame_parameters(1.0, 0.3))
+    D = A.jet_matrix(form, b, A._parameters(form, b, {}))
+    indptr, indices = A.node_pattern(b)
+    lay = b.layout
+
+    def run(threads):
+        out = np.zeros((len(indices), ncomp, ncomp))
+        A._accumulate(lay.loc_nodes, lay.counts, lay.V, lay.G, D, ncomp, indptr, indices,
+                      out, threads=threads)
+        return out
+
+    ref = run(1)
+    assert np.abs(ref).max() > 0
+    for threads in (2, 3, 7):
+        assert np.array_equal(run(threads), ref)
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_linear_forms_take_the_jet_path_and_match_the_generic_one(vector):
+    """Linear forms are contracted from their values on unit jets: the same
+    vector as scikit-fem's path to round-off (the point measure is multiplied
+    in another order); forms that are not linear in v (affine, quadratic) go
+    to the generic path and give exactly its vector."""
+    from skfem import LinearForm
+
+    from skfem_meshfree import assembly as A
+    m = make_mesh("quad", n=12, jitter=0.2)
+    el = skfem.ElementQuad1()
+    if vector:
+        el = skfem.ElementVector(el)
+    zone = m.p[0, m.t].mean(axis=0) < 0.5
+    b = MeshfreeBasis(m, el, elements=np.nonzero(zone)[0])
+    fe = skfem.Basis(m, el, elements=np.nonzero(~zone)[0])
+    if vector:
+        linear = {"lin": LinearForm(lambda v, w: v[0] * w.x[1] + grad(v)[1, 0] - 3 * v[1])}
+        other = {"quad": LinearForm(lambda v, w: v[0] * v[1] + v[0])}
+    else:
+        linear = {"load": LinearForm(lambda v, w: np.sin(3 * w.x[0]) * v),
+                  "grad": LinearForm(lambda v, w: w.x[0] * grad(v)[0] + 2 * grad(v)[1])}
+        other = {"affine": LinearForm(lambda v, w: 1.0 + v),
+                 "quad": LinearForm(lambda v, w: v * v + v)}
+    for name, f in {**linear, **other}.items():
+        fast = skfem.asm(f, [fe, b])
+        prev = set_fast_assembly(False)
+        try:
+            ref = skfem.asm(f, [fe, b])
+            ref_local = f.elemental(b).tolocal() if name in linear else None
+        finally:
+            set_fast_assembly(prev)
+        ok = A._LINEAR_VERDICTS[b][f.form][0]
+        assert ok == (name in linear), name
+        if ok:
+            assert np.abs(fast - ref).max() <= 1e-13 * np.abs(ref).max(), name
+            # elemental vectors keep scikit-fem's layout
+            loc = f.elemental(b).tolocal()
+            assert loc.shape == ref_local.shape
+            assert np.abs(loc - ref_local).max() <= 1e-13 * np.abs(ref_local).max()
+        else:
+            assert np.array_equal(fast, ref), name

@@ -159,3 +159,20 @@ def test_condense_and_solve_poisson_through_skfem(coupled):
 
 def test_repr_mentions_elements(coupled):
     assert "MeshfreeBasis" in repr(coupled[3])
+
+
+@pytest.mark.parametrize("kind, vector", [(k, False) for k in ("line", "tri", "quad", "tet",
+                                                                "hex")]
+                         + [(k, True) for k in ("tri", "quad", "tet", "hex")])
+def test_dof_locations_are_scikit_fems(kind, vector):
+    """The DOF locations are written from the nodes (not mapped over every
+    cell of the mesh): scikit-fem's own, to the last bit (vector fields in
+    2D and 3D)."""
+    from .helpers import MESHES
+    m = make_mesh(kind, n=6 if kind in ("line", "tri", "quad") else 3, jitter=0.3)
+    e = MESHES[kind][1]()
+    if vector:
+        e = skfem.ElementVector(e)
+    ref = skfem.Basis(m, e).doflocs
+    got = MeshfreeBasis(m, e, elements=np.arange(m.nelements // 2)).doflocs
+    assert got.shape == ref.shape and np.array_equal(got, ref)

@@ -9,6 +9,8 @@ c = 1.5, 2, 3: without the boundary extension the second integration
 constraint (eq. 16) fails and no scheme is linearly exact; SCNI loses more,
 as the paper says.
 """
+import warnings
+
 import numpy as np
 import pytest
 import skfem
@@ -229,10 +231,83 @@ def test_pieces_2d_fallback_keys_give_the_same_pieces(kind, monkeypatch):
     m = make_mesh(kind, 6, 0.2, 2)
     tind = np.arange(m.nelements)
     a = S.pieces_2d(m, tind)
-    monkeypatch.setattr(S, "_edge_keys_2d", lambda mesh, tind: None)
+    monkeypatch.setattr(S, "_edge_keys_2d", lambda mesh, tind, topology=None: None)
     b = S.pieces_2d(m, tind)
     assert np.allclose(a.vol, b.vol, rtol=1e-14)
     assert len(a.xb) == len(b.xb)
     key = np.lexsort(a.xb.reshape(len(a.xb), -1).T)
     keyb = np.lexsort(b.xb.reshape(len(b.xb), -1).T)
     assert np.allclose(a.xb[key], b.xb[keyb])
+
+
+def _smoothed_gradients_reference(npts, pptr, pidx, particles, pval, fptr, fnodes, fval,
+                                  sptr, sidx, snw, vol, nnodes):
+    """Two passes in plain Python, as the kernel was first written: the same
+    operations in the same order."""
+    def seen(g):
+        out = []
+        for e in range(sptr[g] - 1, sptr[g + 1]):
+            r = g if e < sptr[g] else npts + sidx[e]
+            for n in list(particles[pidx[pptr[r]:pptr[r + 1]]]) + list(fnodes[fptr[r]:fptr[r + 1]]):
+                if n not in out:
+                    out.append(int(n))
+        return out
+
+    dim = snw.shape[1]
+    ptr, nodes, val, grad = [0], [], [], []
+    for g in range(npts):
+        ns = seen(g)
+        slot = {n: i for i, n in enumerate(ns)}
+        v, gr = [0.0] * len(ns), [[0.0] * dim for _ in ns]
+        for p in range(pptr[g], pptr[g + 1]):
+            v[slot[particles[pidx[p]]]] += pval[p]
+        for p in range(fptr[g], fptr[g + 1]):
+            v[slot[fnodes[p]]] += fval[p]
+        inv = 1.0 / vol[g]
+        for e in range(sptr[g], sptr[g + 1]):
+            r = npts + sidx[e]
+            for p in range(pptr[r], pptr[r + 1]):
+                for d in range(dim):
+                    gr[slot[particles[pidx[p]]]][d] += pval[p] * snw[e, d] * inv
+            for p in range(fptr[r], fptr[r + 1]):
+                for d in range(dim):
+                    gr[slot[fnodes[p]]][d] += fval[p] * snw[e, d] * inv
+        nodes += ns
+        val += v
+        grad += gr
+        ptr.append(len(nodes))
+    return (np.array(ptr), np.array(nodes, dtype=np.int64), np.array(val),
+            np.array(grad).reshape(-1, dim))
+
+
+@pytest.mark.parametrize("kind, support, grows", [("tri", 2.0, False), ("tri", 4.5, True),
+                                                  ("hex", 2.0, False)])
+def test_smoothed_gradients_one_pass_equals_the_two_pass_sums(kind, support, grows,
+                                                             monkeypatch):
+    """The one-pass smoothing kernel (its output grown by doubling where the
+    points see more nodes than its first guess) gives the table of the
+    two-pass sums to the last bit, FE-node entries included (boundary='fe')."""
+    from skfem_meshfree import shape as S
+    calls = []
+    real = S.smoothed_gradients
+
+    def spy(*args):
+        out = real(*args)
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(S, "smoothed_gradients", spy)
+    m = make_mesh(kind, n={"tri": 6, "hex": 4}[kind] * (2 if grows else 1), jitter=0.2)
+    el = skfem.ElementTriP1() if kind == "tri" else skfem.ElementHex1()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the large support's overlap warning
+        MeshfreeBasis(m, el, elements=np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0],
+                      support=support)
+    assert calls
+    for args, out in calls:
+        ref = _smoothed_gradients_reference(*args)
+        assert np.asarray(args[5]).size > 1  # FE entries present
+        for a, b in zip(out, ref):
+            assert np.array_equal(a, b)
+    args, out = calls[0]
+    assert (out[0][-1] > 32 * args[0] + 64) == grows  # the growth path ran or not

@@ -101,3 +101,27 @@ def test_is_symmetric():
     assert solvers.is_symmetric(A + A.T)
     assert not solvers.is_symmetric(A + 2 * A.T)
     assert not solvers.is_symmetric(sp.random(3, 4, density=0.5))
+
+
+def test_amg_strength_default_and_override(monkeypatch):
+    """solver('amg') builds its hierarchy with AMG_STRENGTH (classical, 0.1),
+    fewer iterations than pyamg's default on a coupled system; strength= is
+    passed on to pyamg."""
+    import pyamg
+    seen = []
+    real = pyamg.smoothed_aggregation_solver
+
+    def spy(A, **kw):
+        seen.append(kw.get("strength"))
+        return real(A, **kw)
+
+    monkeypatch.setattr(pyamg, "smoothed_aggregation_solver", spy)
+    K, f, D = poisson(n=65)
+    its = {}
+    for strength in (None, "symmetric"):
+        s = solver("amg", tol=1e-10, strength=strength)
+        skfem.solve(*skfem.condense(K, f, D=D), solver=s)
+        its[strength] = s.iterations
+    assert seen == [solvers.AMG_STRENGTH, "symmetric"]
+    assert solvers.AMG_STRENGTH == ("classical", {"theta": 0.1})
+    assert its[None] <= its["symmetric"]

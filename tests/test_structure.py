@@ -70,3 +70,61 @@ def test_layout_is_read_only_and_the_pattern_cache_lives_in_assembly():
     del mf
     gc.collect()
     assert len(A._PATTERNS) == n - 1
+
+
+# -- the zone's own facets and edges (no whole-mesh topology) --------------------
+
+@pytest.mark.parametrize("kind", ["line", "tri", "quad", "tet", "hex"])
+def test_zone_topology_numbers_the_zone_entities_as_the_mesh_does(kind):
+    from skfem_meshfree.neighbours import mesh_edges
+    from skfem_meshfree.zones import ZoneTopology
+    m = make_mesh(kind, n=6, jitter=0.2)
+    rng = np.random.default_rng(1)
+    tind = np.sort(rng.choice(m.nelements, m.nelements // 3, replace=False))
+    top = ZoneTopology(m, tind)
+    # the facets of tind, in the mesh's order: ranks within any subset agree
+    used = np.unique(m.t2f[:, tind])
+    # nodes ascending (scikit-fem lists a hexahedron's facet in cycle order)
+    assert np.array_equal(top.facets, np.sort(m.facets[:, used], axis=0))
+    assert np.array_equal(top.t2f(), np.searchsorted(used, m.t2f[:, tind]))
+    sub = tind[::3]
+    assert np.array_equal(used[top.t2f(sub)], m.t2f[:, sub])
+    if m.dim() > 1:
+        e = mesh_edges(m)
+        if m.dim() == 3:
+            e = m.edges[:, np.unique(m.t2e[:, tind])]
+        else:
+            e = e[:, used]
+        assert np.array_equal(np.unique(top.edges, axis=1), np.unique(e, axis=1))
+    with pytest.raises(ValueError, match="not one of its elements"):
+        top.positions(np.setdiff1d(np.arange(m.nelements), tind)[:1])
+
+
+@pytest.mark.parametrize("boundary", ["fe", "interface"])
+@pytest.mark.parametrize("kind", ["tri", "quad", "hex"])
+def test_a_zone_builds_no_facets_of_the_whole_mesh(kind, boundary):
+    """A meshfree zone's set-up reads its own elements' facets and edges:
+    scikit-fem's ``mesh.facets`` (built over the whole mesh) stay unbuilt, and
+    the particles, FE nodes, spacings, supports and layout are those built
+    with the mesh's facets, to the last bit."""
+    from skfem_meshfree.zones import ZoneTopology
+
+    def build(m):
+        el = {"tri": skfem.ElementTriP1, "quad": skfem.ElementQuad1,
+              "hex": skfem.ElementHex1}[kind]()
+        zone = m.p[0, m.t].mean(axis=0) < 0.4
+        return MeshfreeBasis(m, el, elements=np.nonzero(zone)[0], boundary=boundary)
+
+    m = make_mesh(kind, n=8 if kind != "hex" else 4, jitter=0.2)
+    b = build(m)
+    assert getattr(m, "_facets", None) is None and getattr(m, "_edges", None) is None
+    m.t2f  # noqa: B018 - the mesh's own facets, for the reference
+    ref_top = ZoneTopology(m, b.tind)
+    assert np.array_equal(np.sort(m.facets[:, np.unique(m.t2f[:, b.tind])], axis=0),
+                          ref_top.facets)
+    # the same basis with the mesh's facets present
+    b2 = build(m)
+    for name in ("particles", "fe_nodes", "h", "a", "interface"):
+        assert np.array_equal(getattr(b.zone, name), getattr(b2.zone, name))
+    for name in ("loc_nodes", "V", "G", "counts"):
+        assert np.array_equal(getattr(b.layout, name), getattr(b2.layout, name))

@@ -54,7 +54,7 @@ def lbi_points(zone, segment_points=2, tind=None):
     whole zone."""
     mesh = zone.mesh
     tind = zone.tind if tind is None else np.asarray(tind, dtype=np.int64)
-    P = zone_pieces(mesh, tind, segment_points)
+    P = zone_pieces(mesh, tind, segment_points, getattr(zone, "topology", None))
     X, W = _low_order_rule(mesh)
     ref = mesh.init_refdom().p  # (dim, nv) reference vertices
     nv = ref.shape[1]

@@ -24,7 +24,7 @@ from .smoothing import zone_pieces
 def scni_points(zone, segment_points=2):
     """Integration points of ``integration="scni"`` (one per zone node)."""
     mesh, tind = zone.mesh, zone.tind
-    P = zone_pieces(mesh, tind, segment_points)
+    P = zone_pieces(mesh, tind, segment_points, getattr(zone, "topology", None))
     nodes, cell_of_piece = np.unique(P.node, return_inverse=True)
     nn = len(nodes)
     nf = P.face_ptr[1] - P.face_ptr[0]

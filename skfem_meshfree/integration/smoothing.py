@@ -226,7 +226,10 @@ def _sides_2d(p, t):
     return A, D, S
 
 
-def pieces_2d(mesh, tind, segment_points=2):
+def pieces_2d(mesh, tind, segment_points=2, topology=None):
+    """The pieces of the 2D elements ``tind`` (triangles, quadrilaterals);
+    ``topology``: a :class:`~skfem_meshfree.zones.ZoneTopology` holding
+    ``tind`` whose facets name the sides (default the mesh's own facets)."""
     G = segment_rule(segment_points)
     p = mesh.p
     t = mesh.t[:, tind]
@@ -246,7 +249,7 @@ def pieces_2d(mesh, tind, segment_points=2):
         RA[k, 2], RB[k, 2] = rn, rc
         RA[k, 3], RB[k, 3] = rp, rc
     A, d, S = _sides_2d(np.ascontiguousarray(p), np.ascontiguousarray(t))
-    ik = _edge_keys_2d(mesh, tind)
+    ik = _edge_keys_2d(mesh, tind, topology)
     if ik is None:  # canonical node keys, matched by sorting
         keys = []
         for k in range(nv):
@@ -301,17 +304,24 @@ def _compact_ids(ids):
     return rank[ids - lo], int(rank[-1]) + 1
 
 
-def _edge_keys_2d(mesh, tind):
+def _edge_keys_2d(mesh, tind, topology=None):
     """Integer keys of the 2D piece sides, in the order pieces_2d lists them
     (per vertex k: the halves of edges (k, k+1) and (k-1, k) at vertex k, then
     the two internal sides): ``2 f + end`` for the half of facet ``f`` (numbered
     among the facets of these cells) at its ``end`` node, ``2 nfacets + e nv + k``
     for internal side k of zone element e.
-    None where the mesh's ``t2f`` does not list edge k as (t[k], t[k+1])."""
+    None where the mesh's ``t2f`` does not list edge k as (t[k], t[k+1]).
+    The facets are ``topology``'s (a :class:`~skfem_meshfree.zones.ZoneTopology`
+    holding ``tind``, numbered in the mesh's order: the same keys) or, without
+    one, the mesh's own."""
     t = mesh.t[:, tind]
     nv, ne = t.shape
-    t2f = mesh.t2f[:, tind]
-    fac = mesh.facets
+    if topology is None:
+        t2f = mesh.t2f[:, tind]
+        fac = mesh.facets
+    else:
+        t2f = topology.t2f(tind)
+        fac = topology.facets
     for k in range(nv):
         if not np.array_equal(np.sort(fac[:, t2f[k]], axis=0),
                               np.sort(t[[k, (k + 1) % nv]], axis=0)):
@@ -478,15 +488,17 @@ def pieces_tet(mesh, tind):
     return _subhex_pieces(mesh, tind, faces)
 
 
-def zone_pieces(mesh, tind, segment_points=2):
+def zone_pieces(mesh, tind, segment_points=2, topology=None):
     """The pieces of the zone elements ``tind`` (1D, triangles, quads, hexes,
     tetrahedra); ``segment_points`` per straight side in 2D (3D faces keep
-    2 x 2 points: one point is not linearly exact on a bilinear face)."""
+    2 x 2 points: one point is not linearly exact on a bilinear face);
+    ``topology``: the zone's :class:`~skfem_meshfree.zones.ZoneTopology` (2D
+    side keys from the zone's facets, not the whole mesh's)."""
     from skfem import MeshHex1, MeshLine1, MeshQuad1, MeshTet1, MeshTri1
     if isinstance(mesh, MeshLine1):
         return pieces_1d(mesh, tind)
     if isinstance(mesh, (MeshTri1, MeshQuad1)):
-        return pieces_2d(mesh, tind, segment_points)
+        return pieces_2d(mesh, tind, segment_points, topology)
     if isinstance(mesh, MeshHex1):
         return pieces_hex(mesh, tind)
     if isinstance(mesh, MeshTet1):
@@ -534,21 +546,34 @@ def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sp
     """
     dim = snw.shape[1]
     slot = np.full(nnodes, -1, dtype=np.int64)
-    buf = np.empty(nnodes, dtype=np.int64)
     ptr = np.zeros(npts + 1, dtype=np.int64)
-    for g in range(npts):  # pass 1: how many distinct nodes each point sees
-        c = _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot,
-                        buf, 0)
-        for i in range(c):
-            slot[buf[i]] = -1
-        ptr[g + 1] = ptr[g] + c
-    nodes = np.empty(ptr[npts], dtype=np.int64)
-    val = np.zeros(ptr[npts])
-    grad = np.zeros((ptr[npts], dim))
-    for g in range(npts):  # pass 2: the nodes, values at the point, boundary sums
+    # one pass, into arrays grown by doubling: a point's entries are at most
+    # the lengths of its lists (the point's and its boundary points')
+    cap = 32 * npts + 64
+    nodes = np.empty(cap, dtype=np.int64)
+    val = np.empty(cap)
+    grad = np.empty((cap, dim))
+    for g in range(npts):
         base = ptr[g]
+        bound = pptr[g + 1] - pptr[g] + fptr[g + 1] - fptr[g]
+        for e in range(sptr[g], sptr[g + 1]):
+            r = npts + sidx[e]
+            bound += pptr[r + 1] - pptr[r] + fptr[r + 1] - fptr[r]
+        if base + bound > cap:
+            cap = max(2 * cap, base + bound)
+            n2 = np.empty(cap, dtype=np.int64)
+            v2 = np.empty(cap)
+            g2 = np.empty((cap, dim))
+            n2[:base] = nodes[:base]
+            v2[:base] = val[:base]
+            g2[:base] = grad[:base]
+            nodes, val, grad = n2, v2, g2
         c = _cell_nodes(g, npts, pptr, pidx, particles, fptr, fnodes, sptr, sidx, slot,
                         nodes, base)
+        for i in range(base, base + c):
+            val[i] = 0.0
+            for d in range(dim):
+                grad[i, d] = 0.0
         for p in range(pptr[g], pptr[g + 1]):
             val[base + slot[particles[pidx[p]]]] += pval[p]
         for p in range(fptr[g], fptr[g + 1]):
@@ -566,4 +591,9 @@ def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sp
                     grad[q, d] += fval[p] * snw[e, d] * inv
         for i in range(c):
             slot[nodes[base + i]] = -1
+        ptr[g + 1] = base + c
+    n = ptr[npts]
+    if 4 * n < 3 * cap:  # more than a third spare: do not keep it
+        return ptr, nodes[:n].copy(), val[:n].copy(), grad[:n].copy()
+    nodes, val, grad = nodes[:n], val[:n], grad[:n]
     return ptr, nodes, val, grad
