@@ -41,7 +41,8 @@ from scipy.sparse.linalg import spsolve
 from skfem.models.poisson import laplace
 
 import skfem_meshfree.basis as mfb
-from skfem_meshfree.zones import SupportOverlapWarning, Zone
+from skfem_meshfree.solvers import AMG_STRENGTH
+from skfem_meshfree.zones import SupportOverlapWarning
 
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE.parent / "examples"))
@@ -68,12 +69,22 @@ class support_rule:
         self.shape = support_shape
 
     def __enter__(self):
-        self._zone = mfb.Zone
-        mfb.Zone = functools.partial(Zone, support_shape=self.shape)
+        self._zone = zone = mfb.Zone
+        shape = self.shape
+        self.zones = 0
+
+        def forced(*args, **kwargs):  # overrides what MeshfreeBasis passes on
+            kwargs["support_shape"] = shape
+            self.zones += 1
+            return zone(*args, **kwargs)
+        mfb.Zone = forced
         return self
 
     def __exit__(self, *exc):
         mfb.Zone = self._zone
+        if exc[0] is None and self.zones == 0:  # the rule would have been ignored
+            raise RuntimeError("support_rule: no meshfree zone was built through "
+                               "skfem_meshfree.basis.Zone inside the context.")
 
 
 def meshfree(mesh, elem, support_shape, **kw):
@@ -146,6 +157,11 @@ def poisson_case(A, shape, n, ncond, amg=True):
             fc, tol=1e-8, maxiter=500, accel="cg", residuals=r)
         res["amg_evolution_iterations"] = len(r) - 1
         res["amg_evolution_converged"] = bool(r[-1] <= 1e-8 * np.linalg.norm(fc))
+        r = []  # the strength skfem_meshfree.solver("amg") uses by default
+        pyamg.smoothed_aggregation_solver(Kc.tocsr(), strength=AMG_STRENGTH).solve(
+            fc, tol=1e-8, maxiter=500, accel="cg", residuals=r)
+        res["amg_package_iterations"] = len(r) - 1
+        res["amg_package_converged"] = bool(r[-1] <= 1e-8 * np.linalg.norm(fc))
     uh = d if shape is None else b.nodal_values(d)
     ue = exact(mesh.p, A)
     res["nodal_error_rms"] = float(np.sqrt(np.mean((uh - ue) ** 2) / np.mean(ue ** 2)))
@@ -183,7 +199,7 @@ def main(argv=None):
             build(grid(6, 2), 2, shape)
     rows = []
     print(f"{'A':>3} {'support':12} {'nnz/row':>8} {'basis+asm':>9} {'direct':>8} "
-          f"{'AMG it':>7} {'AMG ev':>7} {'cond':>9} {'near0':>5} {'err':>9} warn")
+          f"{'AMG it':>7} {'AMG ev':>7} {'AMG pk':>7} {'cond':>9} {'near0':>5} {'err':>9} warn")
     for A in ASPECTS:
         for shape in (None,) + SHAPES:
             r = poisson_case(A, shape, args.n, args.ncond)
@@ -191,17 +207,23 @@ def main(argv=None):
             it = f"{r['amg_iterations']}" + ("" if r["amg_converged"] else "*")
             ev = (f"{r['amg_evolution_iterations']}"
                   + ("" if r["amg_evolution_converged"] else "*"))
+            pk = (f"{r['amg_package_iterations']}"
+                  + ("" if r["amg_package_converged"] else "*"))
             print(f"{A:3d} {r['shape']:12} {r['nnz_per_row']:8.1f} {r['basis_asm_s']:8.2f}s "
-                  f"{r['direct_s']:7.2f}s {it:>7} {ev:>7} {r['cond']:9.3g} {r['near_zero']:5d} "
+                  f"{r['direct_s']:7.2f}s {it:>7} {ev:>7} {pk:>7} {r['cond']:9.3g} "
+                  f"{r['near_zero']:5d} "
                   f"{r['nodal_error_rms']:9.2e} {'yes' if r['overlap_warning'] else ''}",
                   flush=True)
-    print("(AMG ev: strength='evolution'; * AMG-CG did not reach tol 1e-8 in 500 iterations)")
+    print("(AMG it: pyamg's default strength; AMG ev: strength='evolution'; AMG pk: "
+          "skfem_meshfree.solvers.AMG_STRENGTH, what solver('amg') uses; * AMG-CG did not "
+          "reach tol 1e-8 in 500 iterations)")
     ratios = {}
     for shape in ("FE Q1",) + SHAPES:
         base = next(r for r in rows if r["A"] == 1 and r["shape"] == shape)
         ratios[shape] = {
             str(A): {k: r[k] / base[k] for k in ("nnz_per_row", "direct_s", "amg_iterations",
-                                                  "amg_evolution_iterations", "cond")}
+                                                  "amg_evolution_iterations",
+                                                  "amg_package_iterations", "cond")}
             for A in ASPECTS for r in rows if r["A"] == A and r["shape"] == shape}
     plates = []
     levels = [int(s) for s in args.plate.split(",") if s]

@@ -28,7 +28,12 @@ points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
 force against stroke) and ``forging.json`` (the summary).
 
 Run ``python examples/forging.py`` (``--n 80`` for the 80 x 60 mesh,
-``--quick`` for a 40 x 30 run to 0.1 in).
+``--quick`` for a 40 x 30 run to 0.1 in).  The summary keeps each force-stroke
+curve's running mean over 0.02 in at every 0.0025 in; an 80 x 60 run in a
+folder that holds the 40 x 30 ``forging.json`` also reports the two meshes'
+difference (``compare_meshes``): ``python examples/forging.py --fe-stroke 0.8
+--out D && python examples/forging.py --n 80 --fe-stroke 0.8 --out D`` (about
+5 and 25 minutes here).
 """
 import argparse
 import json
@@ -233,22 +238,47 @@ def figures(fe, co, out):
     plt.close(fig)
 
 
+def running_mean(c, s, window):
+    """The force-stroke curve c = (stroke, force) at the strokes s, as its
+    running mean over ``window`` of stroke (``window`` <= 0: the curve)."""
+    if window <= 0:
+        return np.interp(s, c[0], c[1])
+    fine = np.linspace(s[0] - window, s[-1] + window, 10 * len(s))
+    f = np.interp(fine, c[0], c[1])
+    k = max(1, int(round(window / (fine[1] - fine[0]))))
+    mean = np.convolve(f, np.ones(k) / k, mode="same")
+    return np.interp(s, fine, mean)
+
+
 def compare(a, b, s_min, s_max, window=0.0):
     """Largest relative difference of two force-stroke curves on [s_min, s_max];
     with ``window`` > 0, of their running means over that much stroke (the
     curves step each time a node comes into contact)."""
     s = np.linspace(s_min, s_max, 400)
-
-    def curve(c):
-        if window <= 0:
-            return np.interp(s, c[0], c[1])
-        fine = np.linspace(s_min - window, s_max + window, 4000)
-        f = np.interp(fine, c[0], c[1])
-        k = max(1, int(round(window / (fine[1] - fine[0]))))
-        mean = np.convolve(f, np.ones(k) / k, mode="same")
-        return np.interp(s, fine, mean)
-    fa, fb = curve(a), curve(b)
+    fa, fb = running_mean(a, s, window), running_mean(b, s, window)
     return float(np.abs(fa - fb).max() / np.abs(fb).max())
+
+
+#: Stroke spacing and window of the smoothed force-stroke curves in the JSON
+#: summary (what the comparison of two meshes reads).
+MEAN_STEP, MEAN_WINDOW = 0.0025, 0.02
+
+
+def compare_meshes(coarse, fine, s_min=0.1):
+    """Largest relative difference of the stored running means (over
+    MEAN_WINDOW) of two summaries' force-stroke curves, per model, on
+    [s_min, the shorter reach - MEAN_WINDOW]."""
+    out = {}
+    for key in ("fe", "coupled"):
+        name = f"{key} force-stroke, running mean over {MEAN_WINDOW} in"
+        if name not in coarse or name not in fine:
+            continue
+        a, b = (np.array(d[name]).T for d in (coarse, fine))
+        top = min(a[0][-1], b[0][-1]) - MEAN_WINDOW
+        s = np.linspace(s_min, top, 400)
+        fa, fb = np.interp(s, *a), np.interp(s, *b)
+        out[key] = float(np.abs(fa - fb).max() / np.abs(fb).max())
+    return out
 
 
 def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
@@ -263,6 +293,9 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
         grid = np.arange(0.0, data[0][-1], 0.01)
         summary[f"{key} force-stroke"] = [[float(g), float(np.interp(g, data[0], data[1]))]
                                           for g in grid]
+        fine = np.arange(0.0, data[0][-1] - MEAN_WINDOW / 2, MEAN_STEP)
+        summary[f"{key} force-stroke, running mean over {MEAN_WINDOW} in"] = [
+            [float(g), float(f)] for g, f in zip(fine, running_mean(data, fine, MEAN_WINDOW))]
     s_fail = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
     if s_fail > 0.1 + 0.02:
         summary["max force difference fe / coupled, 0.1 in to FE's last stroke"] = compare(
@@ -282,10 +315,15 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
             other[1], co[1], 0.1, top - 0.01)
         summary[f"same, running means over 0.02 in, speed {sp}"] = compare(
             other[1], co[1], 0.1, top - 0.03, window=0.02)
+    coarse = out / "forging.json"
+    if n != 40 and coarse.exists():  # against the 40 x 30 run in the same folder
+        summary[f"max force difference 40 x 30 vs {n} x {3 * n // 4}, running means "
+                f"over {MEAN_WINDOW} in"] = compare_meshes(json.loads(coarse.read_text()),
+                                                          summary)
     if plot:
         figures(fe, co, out)
     for k, v in summary.items():
-        if k not in ("assumptions", "coupled contact table"):
+        if k not in ("assumptions", "coupled contact table") and "force-stroke" not in k:
             print(k, ":", v)
     (out / f"forging{'' if n == 40 else f'_{n}'}.json").write_text(json.dumps(summary, indent=1))
     return summary, fe, co

@@ -51,7 +51,8 @@ def test_forging_quick(tmp_path):
     """examples/forging.py --quick: 40 x 30 to 0.1 in, FE-only and coupled:
     quasi-static (KE/IE < 1% after the ramp), energy balanced (< 2%),
     penetration < 1% h, the two punch forces close, figures and JSON written."""
-    summary, fe, co = load_example("forging").main(40, 0.1, out=tmp_path, progress=False)
+    fg = load_example("forging")
+    summary, fe, co = fg.main(40, 0.1, out=tmp_path, progress=False)
     for run in (summary["fe"], summary["coupled"]):
         assert run["failure"] is None and abs(run["reached stroke in"] - 0.1) < 1e-6
         assert run["max energy balance error"] < 0.02
@@ -66,6 +67,16 @@ def test_forging_quick(tmp_path):
     for name in ("forging_meshes.png", "forging_plastic_strain.png", "forging_progress.png",
                  "forging_force.png", "forging.json", "forging_coupled.xdmf"):
         assert (tmp_path / name).exists()
+    # the stored running means: the raw curve's, and what the mesh comparison reads
+    key = f"coupled force-stroke, running mean over {fg.MEAN_WINDOW} in"
+    s_m, f_m = np.array(summary[key]).T
+    assert np.allclose(np.diff(s_m), fg.MEAN_STEP)
+    assert np.array_equal(f_m, fg.running_mean(co[1], s_m, fg.MEAN_WINDOW))
+    scaled = {k: [[a, 1.03 * b] for a, b in v] if "running mean" in k else v
+              for k, v in summary.items()}
+    diff = fg.compare_meshes(summary, scaled, s_min=0.05)
+    assert diff == pytest.approx({"fe": 0.03 / 1.03, "coupled": 0.03 / 1.03})
+    assert fg.compare_meshes(summary, summary, s_min=0.05) == {"fe": 0.0, "coupled": 0.0}
 
 
 def test_taylor_bar_quick(tmp_path):
