@@ -19,7 +19,7 @@ Orientation: point arrays are point-major, ``(npoints, dim)`` (``xp``,
 """
 import numpy as np
 
-from .checks import inverse_map
+from .checks import _diameters, inverse_map
 from .neighbours import nodal_extent, nodal_spacing
 
 BOUNDARY_MODES = ("fe", "interface")
@@ -241,13 +241,7 @@ def normalized_support(order, support):
 
 def _cell_diameters(mesh, cells):
     """Largest vertex distance of each of the elements ``cells``."""
-    pv = mesh.p[:, mesh.t[:, cells]]  # (dim, nverts, ncells)
-    nv = pv.shape[1]
-    d = np.zeros(pv.shape[2])
-    for i in range(nv):
-        for j in range(i + 1, nv):
-            d = np.maximum(d, np.sqrt(((pv[:, i] - pv[:, j]) ** 2).sum(axis=0)))
-    return d
+    return _diameters(mesh.p[:, mesh.t[:, cells]])
 
 
 def _margin(local, simplex):

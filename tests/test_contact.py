@@ -85,18 +85,20 @@ def test_upsetting_with_friction_follows_the_slab_method():
         assert r.energy["balance"][5:].max() < 1e-3
 
 
-def test_stick_then_slip_at_mu_n():
-    """A block pressed on a plane (load N) and dragged at its top: while the
-    friction force is below mu N the bottom nodes stick (they move only by the
-    tangential penalty spring); then they slip, and the friction force is mu
-    times the normal force within 2% (measured: to 1e-4)."""
+def dragged_block(method="penalty"):
+    """A 1 x 0.5 block pressed on a floor (load N = 0.01, ramped over t = 10)
+    and dragged at its top by 0.05 from t = 20 to 60, friction mu = 0.3.
+    Asserts it is pressed with N and sticks for a while; returns the result,
+    the contact, the tangential and normal force on the floor, the mean slide
+    of the bottom nodes, the stick samples and mu."""
     m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 3))
     b = skfem.Basis(m, Q1, intorder=3)
     md = Model([b], material=NeoHookean(E=100.0, nu=0.3), density=1.0)
     bot = np.nonzero(np.isclose(m.p[1], 0))[0]
     top = np.nonzero(np.isclose(m.p[1], 0.5))[0]
     mu, N = 0.3, 0.01
-    ct = md.add_contact(RigidPlane([0, 0], [0, 1]), bot, friction=mu, name="floor")
+    ct = md.add_contact(RigidPlane([0, 0], [0, 1]), bot, friction=mu, name="floor",
+                        method=method)
     f = np.zeros(md.N)
     w = np.full(len(top), 1.0 / (len(top) - 1))
     w[[0, -1]] *= 0.5
@@ -113,6 +115,15 @@ def test_stick_then_slip_at_mu_n():
     stick = ((r.time > T1) & (r.time < first_slip) & (np.abs(Ft) > 1e-3 * mu * N)
              & (np.abs(Ft) < 0.9 * mu * np.abs(Fn)))
     assert stick.sum() >= 2
+    return r, ct, Ft, Fn, slide, stick, mu
+
+
+def test_stick_then_slip_at_mu_n():
+    """A block pressed on a plane (load N) and dragged at its top: while the
+    friction force is below mu N the bottom nodes stick (they move only by the
+    tangential penalty spring); then they slip, and the friction force is mu
+    times the normal force within 2% (measured: to 1e-4)."""
+    r, ct, Ft, Fn, slide, stick, mu = dragged_block()
     spring = np.abs(Ft[stick]) / ct.k.sum()  # the stretch of the tangential springs
     assert np.all(np.abs(slide[stick]) < 1.5 * spring)
     slip = (r.time > 25) & (r.time < 31)
@@ -138,30 +149,7 @@ def test_stick_then_slip_with_the_kinematic_floor():
     nodes slip first, from the leading edge, as the shear concentrates
     there), then the block slips at mu times the normal force within 2%; no
     penetration."""
-    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 3))
-    b = skfem.Basis(m, Q1, intorder=3)
-    md = Model([b], material=NeoHookean(E=100.0, nu=0.3), density=1.0)
-    bot = np.nonzero(np.isclose(m.p[1], 0))[0]
-    top = np.nonzero(np.isclose(m.p[1], 0.5))[0]
-    mu, N = 0.3, 0.01
-    md.add_contact(RigidPlane([0, 0], [0, 1]), bot, friction=mu, name="floor",
-                   method="constraint")
-    f = np.zeros(md.N)
-    w = np.full(len(top), 1.0 / (len(top) - 1))
-    w[[0, -1]] *= 0.5
-    f[b.nodal_dofs[1, top]] = -N * w
-    md.add_force(f, amplitude=smooth_ramp(10.0))
-    T1, T2 = 20.0, 60.0
-    md.fix(b.nodal_dofs[0, top], displacement=lambda t: 0.05 * smooth_ramp(T2 - T1)(t - T1))
-    r = md.run(T2, progress=False, record_every=5, record={"bot": b.nodal_dofs[0, bot]})
-    Ft, Fn = r.contact_force["floor"][:, 0], r.contact_force["floor"][:, 1]
-    slide = r.displacement["bot"].mean(axis=1)
-    loaded = (r.time > 15) & (r.time < 20)
-    assert np.abs(Fn[loaded] / N + 1).max() < 0.02
-    first_slip = r.time[(r.time > T1) & (np.abs(Ft) >= 0.98 * mu * np.abs(Fn))][0]
-    stick = ((r.time > T1) & (r.time < first_slip) & (np.abs(Ft) > 1e-3 * mu * N)
-             & (np.abs(Ft) < 0.9 * mu * np.abs(Fn)))
-    assert stick.sum() >= 2
+    r, ct, Ft, Fn, slide, stick, mu = dragged_block("constraint")
     assert np.abs(r.displacement["bot"][stick][:, 1:3]).max() < 1e-12  # x = 0.25, 0.5
     slip = (r.time > 25) & (r.time < 31)
     # without springs the dragged block chatters harder than on the penalty

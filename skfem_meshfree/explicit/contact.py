@@ -271,15 +271,14 @@ class Contact:
         if not model.active[self.nodes].all():
             raise ValueError("add_contact: some nodes belong to no basis of the model.")
         self.h, self.area = _node_size_and_area(model, self.nodes)
-        mod = max(m.lam + 2 * m.mu for m in model.materials)
-        if penalty is None:
-            penalty = 0.1
-        self.beta = float(penalty) if method == "penalty" else 0.1
-        if not (np.isfinite(self.beta) and self.beta > 0):
-            raise ValueError(f"penalty={penalty!r} must be positive (the factor beta of "
-                             "beta (lambda + 2 mu) A / h).")
-        self.k = self.beta * mod * self.area / self.h
-        if method == "constraint":
+        if method == "penalty":
+            self.beta = 0.1 if penalty is None else float(penalty)
+            if not (np.isfinite(self.beta) and self.beta > 0):
+                raise ValueError(f"penalty={penalty!r} must be positive (the factor beta "
+                                 "of beta (lambda + 2 mu) A / h).")
+            mod = max(m.lam + 2 * m.mu for m in model.materials)
+            self.k = self.beta * mod * self.area / self.h
+        else:  # kinematic: no springs
             self.beta = None
             self.k = np.zeros(len(self.nodes))
         self.ft = np.zeros((len(self.nodes), dim))  # tangential forces
