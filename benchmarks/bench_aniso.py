@@ -41,7 +41,7 @@ from scipy.sparse.linalg import spsolve
 from skfem.models.poisson import laplace
 
 import skfem_meshfree.basis as mfb
-from skfem_meshfree.solvers import AMG_STRENGTH
+from skfem_meshfree.solvers import AMG_STRENGTH, AMG_STRENGTH_ANISOTROPIC
 from skfem_meshfree.zones import SupportOverlapWarning
 
 HERE = Path(__file__).parent
@@ -162,6 +162,11 @@ def poisson_case(A, shape, n, ncond, amg=True):
             fc, tol=1e-8, maxiter=500, accel="cg", residuals=r)
         res["amg_package_iterations"] = len(r) - 1
         res["amg_package_converged"] = bool(r[-1] <= 1e-8 * np.linalg.norm(fc))
+        r = []  # solver("amg", strength="anisotropic"): the preset for stretched cells
+        pyamg.smoothed_aggregation_solver(Kc.tocsr(), strength=AMG_STRENGTH_ANISOTROPIC).solve(
+            fc, tol=1e-8, maxiter=500, accel="cg", residuals=r)
+        res["amg_anisotropic_iterations"] = len(r) - 1
+        res["amg_anisotropic_converged"] = bool(r[-1] <= 1e-8 * np.linalg.norm(fc))
     uh = d if shape is None else b.nodal_values(d)
     ue = exact(mesh.p, A)
     res["nodal_error_rms"] = float(np.sqrt(np.mean((uh - ue) ** 2) / np.mean(ue ** 2)))
@@ -199,7 +204,8 @@ def main(argv=None):
             build(grid(6, 2), 2, shape)
     rows = []
     print(f"{'A':>3} {'support':12} {'nnz/row':>8} {'basis+asm':>9} {'direct':>8} "
-          f"{'AMG it':>7} {'AMG ev':>7} {'AMG pk':>7} {'cond':>9} {'near0':>5} {'err':>9} warn")
+          f"{'AMG it':>7} {'AMG ev':>7} {'AMG pk':>7} {'AMG an':>7} {'cond':>9} "
+          f"{'near0':>5} {'err':>9} warn")
     for A in ASPECTS:
         for shape in (None,) + SHAPES:
             r = poisson_case(A, shape, args.n, args.ncond)
@@ -209,13 +215,16 @@ def main(argv=None):
                   + ("" if r["amg_evolution_converged"] else "*"))
             pk = (f"{r['amg_package_iterations']}"
                   + ("" if r["amg_package_converged"] else "*"))
+            an = (f"{r['amg_anisotropic_iterations']}"
+                  + ("" if r["amg_anisotropic_converged"] else "*"))
             print(f"{A:3d} {r['shape']:12} {r['nnz_per_row']:8.1f} {r['basis_asm_s']:8.2f}s "
-                  f"{r['direct_s']:7.2f}s {it:>7} {ev:>7} {pk:>7} {r['cond']:9.3g} "
+                  f"{r['direct_s']:7.2f}s {it:>7} {ev:>7} {pk:>7} {an:>7} {r['cond']:9.3g} "
                   f"{r['near_zero']:5d} "
                   f"{r['nodal_error_rms']:9.2e} {'yes' if r['overlap_warning'] else ''}",
                   flush=True)
     print("(AMG it: pyamg's default strength; AMG ev: strength='evolution'; AMG pk: "
-          "skfem_meshfree.solvers.AMG_STRENGTH, what solver('amg') uses; * AMG-CG did not "
+          "skfem_meshfree.solvers.AMG_STRENGTH, what solver('amg') uses; AMG an: "
+          "solver('amg', strength='anisotropic'); * AMG-CG did not "
           "reach tol 1e-8 in 500 iterations)")
     ratios = {}
     for shape in ("FE Q1",) + SHAPES:
@@ -223,7 +232,8 @@ def main(argv=None):
         ratios[shape] = {
             str(A): {k: r[k] / base[k] for k in ("nnz_per_row", "direct_s", "amg_iterations",
                                                   "amg_evolution_iterations",
-                                                  "amg_package_iterations", "cond")}
+                                                  "amg_package_iterations",
+                                                  "amg_anisotropic_iterations", "cond")}
             for A in ASPECTS for r in rows if r["A"] == A and r["shape"] == shape}
     plates = []
     levels = [int(s) for s in args.plate.split(",") if s]

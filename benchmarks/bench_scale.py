@@ -128,7 +128,7 @@ def row_2d(model, nodes, direct_max, warm):
         uh = mf.nodal_values(u) if mf is not None else u
         return float(np.abs(uh - exact).max())
 
-    if A.shape[0] <= direct_max or model == "fe":
+    if A.shape[0] <= direct_max or (model == "fe" and direct_max >= 0):
         t0 = time.perf_counter()
         u = skfem.solve(A, b, x, I)
         out.update(direct_s=time.perf_counter() - t0, direct_error=err(u))
@@ -204,6 +204,8 @@ def main():
                     help="threads for the meshfree basis build (default: all cores)")
     ap.add_argument("--direct-max", type=float, default=2e5,
                     help="largest meshfree system solved directly (FE: always)")
+    ap.add_argument("--no-direct", action="store_true",
+                    help="no direct solves at all (FE's takes 30 s at 1e6 here)")
     ap.add_argument("--out", default=str(HERE / "results" / "scale.json"))
     ap.add_argument("--code", default=None,
                     help="run the rows on another checkout of the package (its root), "
@@ -232,7 +234,7 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|")
     for nodes in a.sizes:
         for model in a.models:
-            r = _run_row(["2d", model, nodes, a.direct_max], env)
+            r = _run_row(["2d", model, nodes, -1 if a.no_direct else a.direct_max], env)
             rows.append(r)
             d = f"{r['direct_s']:.2f}" if "direct_s" in r else "-"
             print(f"| {r['nodes']:.3g} | {model} | {r['basis_s']:.2f} | {r['asm_s']:.2f} | "

@@ -19,16 +19,19 @@ punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
 energy stays below 1% of the internal energy after the ramp and two speeds give
 the same force-stroke curve (``--speeds 25 40``); both are reported.
 
-Runs FE-only (until its mesh tangles: ``InvertedElementError``, or to the full
-stroke) and coupled (to the full stroke); writes ``forging_fe.xdmf``,
+Runs FE-only, driven on past the full stroke (``--fe-stroke``, 1.45 in) until
+it fails: an element inverts (``InvertedElementError``) or its stable step
+falls below ``DT_MIN`` (1%) of the first (``StableStepCollapseError``, LS-DYNA's
+DTMIN), and coupled to the full stroke (or on, ``--coupled-stroke``); writes ``forging_fe.xdmf``,
 ``forging_coupled.xdmf``, the figures ``forging_meshes.png`` (fig. 4: the
 deformed meshes side by side at equal stroke, the meshfree particles as
 points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
 (fig. 6: the coupled run at several strokes), ``forging_force.png`` (punch
 force against stroke) and ``forging.json`` (the summary).
 
-Run ``python examples/forging.py`` (``--n 80`` for the 80 x 60 mesh,
-``--quick`` for a 40 x 30 run to 0.1 in).  The summary keeps each force-stroke
+Run ``python examples/forging.py`` (about 22 minutes here, most of it FE-only
+past 0.8 in; ``--fe-stroke 0.8`` to stop it at the full stroke, ``--n 80`` for
+the 80 x 60 mesh, ``--quick`` for a 40 x 30 run to 0.1 in).  The summary keeps each force-stroke
 curve's running mean over 0.02 in at every 0.0025 in; an 80 x 60 run in a
 folder that holds the 40 x 30 ``forging.json`` also reports the two meshes'
 difference (``compare_meshes``): ``python examples/forging.py --fe-stroke 0.8
@@ -50,6 +53,7 @@ from skfem_meshfree.explicit import (
     J2Plasticity,
     Model,
     RigidCircle,
+    StableStepCollapseError,
 )
 
 W, H, R = 2.0, 1.5, 0.5
@@ -59,6 +63,11 @@ MAT = dict(E=6.825e7, nu=0.3, yield_stress=SY)
 RHO = 1e-2
 FRICTION = 0.2
 RAMP = 0.05  # in of stroke over which the punch reaches its speed
+#: A run fails where its stable step falls below this fraction of the first
+#: (``Model.run(dt_min=...)``, LS-DYNA's DTMIN): 100 times the steps per inch.
+DT_MIN = 0.01
+#: Samples of the energies and contact force every this many steps.
+RECORD_EVERY = 20
 
 
 def punch_motion(speed):
@@ -97,8 +106,14 @@ def build(n=40, coupled=True):
     return m, bases, model, top
 
 
-def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, frames=33):
-    """One forging run; returns a dict of what it measured (and the Result)."""
+def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, frames=33,
+        dt_min=DT_MIN):
+    """One forging run; returns a dict of what it measured (and the Result).
+
+    The run fails where an element inverts (``InvertedElementError``) or its
+    stable step collapses below ``dt_min`` times the first
+    (``StableStepCollapseError``); ``failure`` then says which, when (time,
+    stroke) and where (zone, element, its reference centroid)."""
     m, bases, model, top = build(n, coupled)
     velocity, time_at = punch_motion(speed)
     punch = RigidCircle([0.0, H + R], R, velocity=velocity)
@@ -112,12 +127,19 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
     failure = None
     try:
         r = model.run(t_end, output=str(xdmf), output_every=max(1, int(t_end / dt0 / frames)),
-                      progress=progress, record_every=20)
-    except InvertedElementError as err:
+                      progress=progress, record_every=RECORD_EVERY, dt_min=dt_min)
+    except (InvertedElementError, StableStepCollapseError) as err:
         r = err.result
-        failure = {"time s": float(err.time), "stroke in": float(H + R - punch.position()[1]),
-                   "zone": int(err.zone), "element": int(err.cell),
-                   "x": [float(v) for v in err.x], "message": str(err)}
+        inverted = isinstance(err, InvertedElementError)
+        failure = {"kind": "inverted element" if inverted else "stable step collapse",
+                   "time s": float(err.time), "stroke in": float(H + R - punch.position()[1]),
+                   "zone": None if err.zone is None else int(err.zone),
+                   "element": None if err.cell is None else int(err.cell),
+                   "x": ([float(v) for v in err.x] if inverted else None if err.cell is None
+                         else [float(v) for v in m.p[:, m.t[:, err.cell]].mean(axis=1)]),
+                   "message": str(err)}
+        if not inverted:
+            failure["stable step / first"] = float(err.step / err.first)
     wall = time.perf_counter() - t0
     s = H + R - r.tool_position["punch"][:, 1]  # stroke
     force = 2 * np.abs(r.contact_force["punch"][:, 1])  # full width, lbf per inch depth
@@ -281,13 +303,22 @@ def compare_meshes(coarse, fine, s_min=0.1):
     return out
 
 
+def steps_to(run_data, stroke):
+    """Steps a run took to reach ``stroke`` (from its samples, every
+    RECORD_EVERY steps)."""
+    s_all, r = run_data[0], run_data[2]
+    k = int(np.searchsorted(s_all, stroke - 1e-12))
+    return min(k * RECORD_EVERY, int(r.steps))
+
+
 def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
-         fe_stroke=None):
-    """FE-only (driven to ``fe_stroke``, default ``stroke``: where FE survives
-    the full stroke it is driven on until it fails) and coupled runs."""
+         fe_stroke=None, coupled_stroke=None):
+    """FE-only driven to ``fe_stroke`` (default ``stroke``: where FE survives the
+    full stroke it is driven on until it fails) and coupled to ``stroke`` (or
+    on to ``coupled_stroke``) runs."""
     out = Path(out)
     fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress)
-    co = run(n, True, stroke, speeds[0], out, progress)
+    co = run(n, True, max(stroke, coupled_stroke or stroke), speeds[0], out, progress)
     summary = {"assumptions": __doc__.split("\n\n")[1], "fe": fe[0], "coupled": co[0]}
     for key, data in (("fe", fe[1]), ("coupled", co[1])):  # force-stroke, every 0.01 in
         grid = np.arange(0.0, data[0][-1], 0.01)
@@ -296,17 +327,24 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
         fine = np.arange(0.0, data[0][-1] - MEAN_WINDOW / 2, MEAN_STEP)
         summary[f"{key} force-stroke, running mean over {MEAN_WINDOW} in"] = [
             [float(g), float(f)] for g, f in zip(fine, running_mean(data, fine, MEAN_WINDOW))]
-    s_fail = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
+    # the force comparison: up to the full stroke, or FE's failure before it
+    s_fail = min(fe[0]["reached stroke in"], co[0]["reached stroke in"], stroke)
     if s_fail > 0.1 + 0.02:
         summary["max force difference fe / coupled, 0.1 in to FE's last stroke"] = compare(
             fe[1], co[1], 0.1, s_fail - 0.01)
         summary["same, running means over 0.02 in"] = compare(
             fe[1], co[1], 0.1, s_fail - 0.03, window=0.02)
-    # wall time to the common stroke, same mesh (scaled by stroke: the punch
-    # moves at constant speed after the ramp)
-    t_fe = fe[0]["wall s"] * min(1.0, s_fail / fe[0]["reached stroke in"])
-    t_co = co[0]["wall s"] * min(1.0, s_fail / co[0]["reached stroke in"])
+    s_both = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
+    if s_both > stroke + 0.05:  # both driven on past the full stroke
+        summary[f"max force difference fe / coupled, running means, 0.1 in to "
+                f"{s_both:.3f} in"] = compare(fe[1], co[1], 0.1, s_both - 0.03, window=0.02)
+    # wall time to the common stroke, same mesh: the share of each run's steps
+    # taken to get there (the cost per step hardly changes; the step does)
+    t_fe = fe[0]["wall s"] * steps_to(fe[1], s_fail) / max(fe[0]["steps"], 1)
+    t_co = co[0]["wall s"] * steps_to(co[1], s_fail) / max(co[0]["steps"], 1)
     summary["coupled wall / fe wall at equal stroke"] = t_co / t_fe
+    summary["steps to the common stroke, fe / coupled"] = [steps_to(fe[1], s_fail),
+                                                            steps_to(co[1], s_fail)]
     summary["coupled contact table"] = contact_table(co[1])
     for sp in speeds[1:]:
         other = run(n, True, stroke, sp, out, progress)
@@ -334,11 +372,16 @@ if __name__ == "__main__":
     ap.add_argument("--n", type=int, default=40, help="elements along x (40 or 80)")
     ap.add_argument("--quick", action="store_true", help="40 x 30 to 0.1 in")
     ap.add_argument("--speeds", type=float, nargs="+", default=[40.0])
-    ap.add_argument("--fe-stroke", type=float, default=1.2,
-                    help="drive FE-only this far (it stops where its mesh tangles)")
+    ap.add_argument("--fe-stroke", type=float, default=1.45,
+                    help="drive FE-only this far (it stops where an element inverts or "
+                         "its stable step falls below DT_MIN of the first)")
+    ap.add_argument("--coupled-stroke", type=float, default=None,
+                    help="drive the coupled run on past 0.8 in, to this stroke (same "
+                         "failure rules)")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     if args.quick:
         main(40, 0.1, tuple(args.speeds), args.out)
     else:
-        main(args.n, 0.8, tuple(args.speeds), args.out, fe_stroke=args.fe_stroke)
+        main(args.n, 0.8, tuple(args.speeds), args.out, fe_stroke=args.fe_stroke,
+             coupled_stroke=args.coupled_stroke)

@@ -1,8 +1,10 @@
 """A zone's cell layout built block by block: bounded memory, several threads.
 
 The integration points, neighbour lists and shape functions of a zone are
-computed for one block of cells at a time (:data:`BLOCK_CELLS` cells) and
-written into the :class:`~skfem_meshfree.layout.CellLayout` as soon as a block
+computed for one block of cells at a time (:data:`BLOCK_CELLS` cells), as the
+block's own layout (for the smoothed schemes straight from the shape functions
+at the points, :func:`~skfem_meshfree.integration.smoothing.smoothed_cell_layout`),
+and copied into the :class:`~skfem_meshfree.layout.CellLayout` as soon as a block
 is done, so that the transient memory is that of a few blocks, not of the
 whole zone: no array sized by all points times their neighbours exists
 beyond the layout that the basis keeps.
@@ -85,21 +87,27 @@ class _Growing:
         self.rows = rows
 
 
-def _block_table(zone, shape, scheme, rule, intorder, segment_points, tind):
-    """Points and merged shape function table (CSR by point) of cells ``tind``,
-    with the local slot of every entry and the function count of every cell."""
+def _block_layout(zone, shape, scheme, rule, intorder, segment_points, tind):
+    """Points and layout of cells ``tind``: ``loc_nodes (rows, n)``, ``V (rows,
+    n, nq)``, ``G (rows, dim, n, nq)`` (``rows`` the block's largest function
+    count, zero padding) and the function count of every cell."""
     pts = integration_points(zone, scheme, rule=rule, intorder=intorder,
                              segment_points=segment_points, tind=tind)
-    if pts.smoothing is None:
-        ptr, nodes, val, grad = shape.evaluate(pts.x, pts.cells, pts.local)
-    else:
-        ptr, nodes, val, grad = shape.smoothed(pts.x, pts.cells, pts.local,
-                                               pts.smoothing, pts.dx.ravel())
     ncells, nq = pts.dx.shape
+    if pts.smoothing is not None:  # smoothed gradients, straight into the layout
+        loc, V, G, counts = shape.smoothed_layout(pts.x, pts.cells, pts.local,
+                                                  pts.smoothing, pts.dx.ravel(), nq)
+        return pts, (loc, V, G), counts
+    ptr, nodes, val, grad = shape.evaluate(pts.x, pts.cells, pts.local)
     slot = np.empty(len(nodes), dtype=np.int64)
     counts = np.zeros(ncells, dtype=np.int64)
     cell_unions(ptr, nodes, ncells, nq, slot, counts)
-    return pts, (ptr, nodes, val, grad, slot), counts
+    rows = max(int(counts.max(initial=0)), 1)
+    loc = np.zeros((rows, ncells), dtype=np.int64)
+    V = np.zeros((rows, ncells, nq))
+    G = np.zeros((rows, zone.dim, ncells, nq))
+    fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc, V, G)
+    return pts, (loc, V, G), counts
 
 
 def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2,
@@ -145,8 +153,8 @@ def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2
     def run(i):
         lo, hi = bounds[i]
         try:
-            return _block_table(zone, shape, scheme, rule, intorder, segment_points,
-                                tind[lo:hi])
+            return _block_layout(zone, shape, scheme, rule, intorder, segment_points,
+                                 tind[lo:hi])
         except InconsistentMomentError as err:
             if len(bounds) == 1:
                 raise
@@ -170,7 +178,7 @@ def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2
                 if j not in pending:
                     pending[j] = pool.submit(run, j) if threads > 1 else None
             fut = pending.pop(i)
-            pts, (ptr, nodes, val, grad, slot), counts = fut.result() if fut else run(i)
+            pts, (loc, V, G), counts = fut.result() if fut else run(i)
             nq = pts.dx.shape[1]
             if out is None:
                 first = int(counts.max(initial=1))
@@ -181,9 +189,11 @@ def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2
             x[:, lo:hi] = pts.x.T.reshape(zone.dim, hi - lo, nq)
             dx[lo:hi] = pts.dx
             counts_all[lo:hi] = counts
-            fill_entries(ptr, nodes, val, grad, slot, hi - lo, nq, out.loc_nodes[:, lo:hi],
-                         out.V[:, lo:hi], out.G[:, :, lo:hi])
-            del pts, ptr, nodes, val, grad, slot
+            k = loc.shape[0]
+            out.loc_nodes[:k, lo:hi] = loc
+            out.V[:k, lo:hi] = V
+            out.G[:k, :, lo:hi] = G
+            del pts, loc, V, G
     release_trees(zone.xp)  # the particles' search trees are rebuilt if needed
     nbfun = max(int(counts_all.max(initial=0)), 1)
     loc_nodes, V, G = out.loc_nodes[:nbfun], out.V[:nbfun], out.G[:nbfun]

@@ -328,16 +328,23 @@ def _zone_f2t(topology):
     nfacets)`` (-1 for one side), as scikit-fem's ``mesh.f2t`` lists them for
     the zone's elements alone (mesh element indices)."""
     t2f = topology.t2f()
-    e = t2f.ravel()
-    tix = np.tile(topology.tind, t2f.shape[0])
-    e_first, ix_first = np.unique(e, return_index=True)
-    e_last, ix_last = np.unique(e[::-1], return_index=True)
-    ix_last = len(e) - ix_last - 1
+    e = np.ascontiguousarray(t2f.ravel(), dtype=np.int64)
+    tix = np.tile(topology.tind, t2f.shape[0]).astype(np.int64)
     f2t = np.full((2, topology.facets.shape[1]), -1, dtype=np.int64)
-    f2t[0, e_first] = tix[ix_first]
-    f2t[1, e_last] = tix[ix_last]
+    _first_last(e, tix, f2t)
     f2t[1, f2t[0] == f2t[1]] = -1
     return f2t
+
+
+@numba.njit(cache=True, nogil=True)
+def _first_last(e, tix, f2t):
+    """``f2t[0, f] = tix[i]`` at the first ``i`` with ``e[i] == f``, ``f2t[1, f]``
+    at the last (one pass; ``f2t`` starts at -1)."""
+    for i in range(len(e)):
+        f = e[i]
+        if f2t[0, f] < 0:
+            f2t[0, f] = tix[i]
+        f2t[1, f] = tix[i]
 
 
 def _check_folds(mesh, topology):

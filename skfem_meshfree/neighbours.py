@@ -59,6 +59,31 @@ def mesh_edges(mesh):
     return mesh.edges
 
 
+@numba.njit(cache=True, nogil=True)
+def scatter_max(out, idx, val):
+    """``np.maximum.at(out, idx, val)`` in one pass (NaN propagates as there):
+    ``out`` (n,) with ``val`` (m,), or ``out`` (n, k) with ``val`` (m, k)."""
+    o = out.reshape(out.shape[0], -1)
+    v = val.reshape(val.shape[0], -1)
+    for i in range(len(idx)):
+        for k in range(o.shape[1]):
+            x = v[i, k]
+            if x > o[idx[i], k] or x != x:
+                o[idx[i], k] = x
+
+
+@numba.njit(cache=True, nogil=True)
+def scatter_min(out, idx, val):
+    """``np.minimum.at(out, idx, val)`` in one pass, as :func:`scatter_max`."""
+    o = out.reshape(out.shape[0], -1)
+    v = val.reshape(val.shape[0], -1)
+    for i in range(len(idx)):
+        for k in range(o.shape[1]):
+            x = v[i, k]
+            if x < o[idx[i], k] or x != x:
+                o[idx[i], k] = x
+
+
 def nodal_spacing(mesh, nodes=None, edges=None):
     r"""Nodal spacing :math:`h_I`: the longest mesh edge that ends at node I.
 
@@ -80,8 +105,8 @@ def nodal_spacing(mesh, nodes=None, edges=None):
     e = mesh_edges(mesh) if edges is None else edges
     length = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
     h = np.zeros(mesh.nvertices)
-    np.maximum.at(h, e[0], length)
-    np.maximum.at(h, e[1], length)
+    scatter_max(h, np.ascontiguousarray(e[0]), length)
+    scatter_max(h, np.ascontiguousarray(e[1]), length)
     return h if nodes is None else h[nodes]
 
 
@@ -115,8 +140,8 @@ def nodal_extent(mesh, nodes=None, edges=None):
     e = mesh_edges(mesh) if edges is None else edges
     ext = np.abs(mesh.p[:, e[0]] - mesh.p[:, e[1]]).T  # (nedges, dim)
     h = np.zeros((mesh.nvertices, mesh.dim()))
-    np.maximum.at(h, e[0], ext)
-    np.maximum.at(h, e[1], ext)
+    scatter_max(h, np.ascontiguousarray(e[0]), np.ascontiguousarray(ext))
+    scatter_max(h, np.ascontiguousarray(e[1]), np.ascontiguousarray(ext))
     return h if nodes is None else h[nodes]
 
 

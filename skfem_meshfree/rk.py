@@ -370,6 +370,82 @@ def _solve_moments(M, L, piv, tol, b, c, tmp):
     return rk, res
 
 
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ldl3(m00, m01, m02, m11, m12, m22, b0, b1, b2, tol, c):
+    r"""Eq. (4) for a 3 x 3 moment matrix, written out: :math:`LDL^T` without
+    pivoting, solution into ``c``.  Returns False (``c`` untouched) unless the
+    matrix is clearly of full rank: every pivot positive and
+    :math:`\det M > 10\,\mathrm{tol}\,\max(\mathrm{diag}\,M)^3`.  Then
+    :func:`_pivoted_cholesky` would find rank 3 as well (its last pivot is at
+    least :math:`\det M / \max(\mathrm{diag})^2`), so the result differs from
+    :func:`_solve_moments`' by round-off only; otherwise the caller falls back
+    to it (singular and near-singular systems keep their pivoted solution)."""
+    maxd = max(m00, max(m11, m22))
+    if not m00 > 0.0:
+        return False
+    l10 = m01 / m00
+    l20 = m02 / m00
+    d1 = m11 - l10 * m01
+    if not d1 > 0.0:
+        return False
+    s12 = m12 - l20 * m01
+    l21 = s12 / d1
+    d2 = m22 - l20 * m02 - l21 * s12
+    if not (d2 > 0.0 and m00 * d1 * d2 > 10.0 * tol * maxd * maxd * maxd):
+        return False
+    y1 = b1 - l10 * b0
+    y2 = b2 - l20 * b0 - l21 * y1
+    c2 = y2 / d2
+    c1 = y1 / d1 - l21 * c2
+    c[0] = b0 / m00 - l10 * c1 - l20 * c2
+    c[1] = c1
+    c[2] = c2
+    return True
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ldl4(M, b, tol, c):
+    r""":func:`_ldl3` for the 4 x 4 moment matrix of 3D, n = 1 (``M``, ``b``
+    arrays): False unless every pivot is positive and :math:`\det M > 10\,
+    \mathrm{tol}\,\max(\mathrm{diag}\,M)^4` (then the pivoted factorization's
+    last pivot, at least :math:`\det M / \max(\mathrm{diag})^3`, is above its
+    cut-off too)."""
+    maxd = max(max(M[0, 0], M[1, 1]), max(M[2, 2], M[3, 3]))
+    d0 = M[0, 0]
+    if not d0 > 0.0:
+        return False
+    l10 = M[1, 0] / d0
+    l20 = M[2, 0] / d0
+    l30 = M[3, 0] / d0
+    d1 = M[1, 1] - l10 * M[1, 0]
+    if not d1 > 0.0:
+        return False
+    s21 = M[2, 1] - l20 * M[1, 0]
+    s31 = M[3, 1] - l30 * M[1, 0]
+    l21 = s21 / d1
+    l31 = s31 / d1
+    d2 = M[2, 2] - l20 * M[2, 0] - l21 * s21
+    if not d2 > 0.0:
+        return False
+    s32 = M[3, 2] - l30 * M[2, 0] - l31 * s21
+    l32 = s32 / d2
+    d3 = M[3, 3] - l30 * M[3, 0] - l31 * s31 - l32 * s32
+    if not (d3 > 0.0 and d0 * d1 * d2 * d3 > 10.0 * tol * maxd * maxd * maxd * maxd):
+        return False
+    y0 = b[0]
+    y1 = b[1] - l10 * y0
+    y2 = b[2] - l20 * y0 - l21 * y1
+    y3 = b[3] - l30 * y0 - l31 * y1 - l32 * y2
+    c3 = y3 / d3
+    c2 = y2 / d2 - l32 * c3
+    c1 = y1 / d1 - l21 * c2 - l31 * c3
+    c[0] = y0 / d0 - l10 * c1 - l20 * c2 - l30 * c3
+    c[1] = c1
+    c[2] = c2
+    c[3] = c3
+    return True
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol,
                       psi, rank, resid):
@@ -381,7 +457,9 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
     by ``tests/test_rk.py::test_2d_linear_values_path_equals_the_general_kernel``.
     Both exist because the general kernel serves every dimension, order, window
     and the gradients, while this unrolled one is about 2.5x faster than it
-    (values only) on the points of the smoothed schemes' cell sides.
+    (values only) on the points of the smoothed schemes' cell sides.  Its
+    moment solve is written out too (:func:`_ldl3`, about half the kernel's
+    time before), with the pivoted solve where the matrix is near singular.
     """
     npts = x.shape[0]
     s1 = scale.shape[1] - 1  # column of the y scale: 0 (one scale) or 1
@@ -454,7 +532,16 @@ def _values_2d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
             b[0] -= phi[q]
             b[1] -= phi[q] * (x0 - xf[J, 0]) * inv0
             b[2] -= phi[q] * (x1 - xf[J, 1]) * inv1
-        rank[g], resid[g] = _solve_moments(M, L, piv, tol, b, c, tmp)
+        if _ldl3(m00, m01, m02, m11, m12, m22, b[0], b[1], b[2], tol, c):
+            rank[g] = 3  # full rank: the written-out solve, residual as _solve_moments
+            res = 0.0
+            for i in range(3):
+                v = M[i, 0] * c[0] + M[i, 1] * c[1] + M[i, 2] * c[2] - b[i]
+                if abs(v) > res:
+                    res = abs(v)
+            resid[g] = res
+        else:
+            rank[g], resid[g] = _solve_moments(M, L, piv, tol, b, c, tmp)
         c0, c1, c2 = c[0], c[1], c[2]
         for q in range(n):
             psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q]) * Wv[q]
@@ -469,7 +556,8 @@ def _values_3d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
     Kept equal to :func:`_coupled_kernel` by
     ``tests/test_rk.py::test_3d_linear_values_path_equals_the_general_kernel``;
     about 3x faster than it on the 3D smoothed schemes' face points, which
-    are most of a 3D basis' evaluations.
+    are most of a 3D basis' evaluations.  The moment solve is written out
+    (:func:`_ldl4`), pivoted where the matrix is near singular.
     """
     npts = x.shape[0]
     s1 = 1 if scale.shape[1] > 1 else 0  # 0: one scale; 1: one per coordinate
@@ -539,7 +627,16 @@ def _values_3d_linear(x, scale, ptr, nbr, xp, ap, fptr, fnod, xf, phi, kind, tol
             b[1] -= phi[q] * (x0 - xf[J, 0]) * inv0
             b[2] -= phi[q] * (x1 - xf[J, 1]) * inv1
             b[3] -= phi[q] * (x2 - xf[J, 2]) * inv2
-        rank[g], resid[g] = _solve_moments(M, L, piv, tol, b, c, tmp)
+        if _ldl4(M, b, tol, c):
+            rank[g] = 4  # full rank: the written-out solve, residual as _solve_moments
+            res = 0.0
+            for i in range(4):
+                v = M[i, 0] * c[0] + M[i, 1] * c[1] + M[i, 2] * c[2] + M[i, 3] * c[3] - b[i]
+                if abs(v) > res:
+                    res = abs(v)
+            resid[g] = res
+        else:
+            rank[g], resid[g] = _solve_moments(M, L, piv, tol, b, c, tmp)
         c0, c1, c2, c3 = c[0], c[1], c[2], c[3]
         for q in range(n):
             psi[p0 + q] = (c0 + c1 * Sx[q] + c2 * Sy[q] + c3 * Sz[q]) * Wv[q]

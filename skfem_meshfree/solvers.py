@@ -46,6 +46,19 @@ KINDS = ("auto", "direct", "amg")
 #: 30% RK, Q1; 61 x 61 nodes) 58 -> 56, 94 -> 93, 99 -> 99; stretched grids
 #: of aspect 10 (101 x 101) Q1 51 -> 47, directional RK 42 -> 34.
 AMG_STRENGTH = ("classical", {"theta": 0.1})
+#: ``solver("amg", strength="anisotropic")``: evolution strength (Olson,
+#: Schroder and Tuminaro) with ``k = 2`` steps and drop tolerance
+#: ``epsilon = 3``, for stretched cells (directional supports, or Q1 on
+#: stretched grids), where classical strength does not see the strong
+#: direction.  Measured (Poisson, n = 1, c = 2, LBI, CG to 1e-8;
+#: benchmarks/bench_aniso.py), iterations at aspect A = 1, 2, 4, 10, 101 x 101
+#: nodes: directional RK 12, 11, 13, 17 (classical 0.1: 11, 13, 12, 27), Q1 7,
+#: 7, 6, 8 (7, 14, 17, 37); the same ratios on 51 x 51 and 201 x 201.  Not the
+#: default: on isotropic RK systems its setup costs more (pure meshfree, 1.6e5
+#: nodes: AMG-CG 3.3 s against 1.6 s, 17 iterations against 15).
+AMG_STRENGTH_ANISOTROPIC = ("evolution", {"k": 2, "epsilon": 3.0})
+#: Names that :func:`solver` takes for ``strength`` besides pyamg's own.
+AMG_PRESETS = {"default": AMG_STRENGTH, "anisotropic": AMG_STRENGTH_ANISOTROPIC}
 
 
 class SolverError(RuntimeError):
@@ -105,8 +118,9 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None,
         :data:`AUTO_ITERATIVE`).
     strength : str or tuple, optional
         pyamg's strength of connection (``smoothed_aggregation_solver``'s
-        ``strength``), default :data:`AMG_STRENGTH`; ``"symmetric"`` is
-        pyamg's own default.
+        ``strength``), default :data:`AMG_STRENGTH`; ``"anisotropic"``:
+        :data:`AMG_STRENGTH_ANISOTROPIC`, for stretched cells (directional
+        supports); ``"symmetric"`` is pyamg's own default.
 
     Returns
     -------
@@ -134,7 +148,10 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None,
     if kind == "amg":
         _pyamg()
     limit = AUTO_ITERATIVE if iterative_from is None else int(iterative_from)
-    strength = AMG_STRENGTH if strength is None else strength
+    if strength is None:
+        strength = AMG_STRENGTH
+    elif isinstance(strength, str):
+        strength = AMG_PRESETS.get(strength, strength)
 
     def solve(A, b, x0=None, **kwargs):
         A = sp.csr_matrix(A)

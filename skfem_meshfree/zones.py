@@ -20,7 +20,7 @@ Orientation: point arrays are point-major, ``(npoints, dim)`` (``xp``,
 import numpy as np
 
 from .checks import _diameters, inverse_map
-from .neighbours import nodal_extent, nodal_spacing
+from .neighbours import nodal_extent, nodal_spacing, scatter_max, scatter_min
 
 BOUNDARY_MODES = ("fe", "interface")
 #: Support rules of a zone (:func:`nodal_lengths`, :class:`Zone`).
@@ -217,7 +217,10 @@ def classify_nodes(mesh, tind, boundary="fe", topology=None, interface=None):
         fe = zone_boundary_nodes(mesh, tind, topology, interface)
     else:
         fe = interface
-    return np.setdiff1d(nodes, fe), fe
+    keep = np.zeros(mesh.nvertices, dtype=bool)  # setdiff1d without sorting
+    keep[nodes] = True
+    keep[fe] = False
+    return np.flatnonzero(keep), fe
 
 
 def normalized_support(order, support):
@@ -339,8 +342,8 @@ def support_rows(mesh, nodes, a, edges=None):
     lo = np.full(mesh.nvertices, np.inf)
     for end in (e[0], e[1]):
         reach = np.linalg.norm(v / length[:, None] * full[end], axis=1) / length
-        np.maximum.at(hi, end, reach)
-        np.minimum.at(lo, end, reach)
+        scatter_max(hi, np.ascontiguousarray(end), reach)
+        scatter_min(lo, np.ascontiguousarray(end), reach)
     return (np.minimum(ratio.max(axis=1), hi[nodes]),
             np.minimum(ratio.min(axis=1), lo[nodes]))
 

@@ -139,3 +139,21 @@ def test_taylor_bar_ogrid_mesh():
         assert 1 - short < vol / (np.pi / 4 * tb.R0 ** 2 * tb.L0) < 1.0
         r = np.hypot(m.p[0], m.p[1])
         assert abs(r.max() - tb.R0) < 1e-6 and m.p[:2].min() == 0.0
+
+
+def test_forging_run_reports_a_step_collapse(tmp_path):
+    """examples/forging.py's failure report for a stable-step collapse
+    (Model.run(dt_min=...)): FE-only on 20 x 15 with dt_min=0.8 stops once
+    the step under the punch has fallen by 20% (about 0.2 in), naming the
+    stroke, the critical element (in the top layers near the punch) and the
+    step ratio; what it recorded up to there is kept."""
+    fg = load_example("forging")
+    out, data = fg.run(20, False, 0.3, 40.0, tmp_path, progress=False, dt_min=0.8)
+    f = out["failure"]
+    assert f["kind"] == "stable step collapse" and f["zone"] == 0
+    assert 0.05 < f["stroke in"] < 0.3 and out["reached stroke in"] == f["stroke in"]
+    assert f["stable step / first"] == pytest.approx(0.8, abs=1e-3)
+    assert f["x"][1] > fg.H - 0.3 and f["x"][0] < 2 * fg.R
+    s, force = data[0], data[1]
+    assert s[-1] == pytest.approx(f["stroke in"]) and force[-1] > 0
+    assert fg.steps_to(data, f["stroke in"]) <= out["steps"]

@@ -20,6 +20,7 @@ from skfem_meshfree.explicit import (
     Model,
     NeoHookean,
     SimulationError,
+    StableStepCollapseError,
     StVenantKirchhoff,
 )
 from skfem_meshfree.explicit.force import internal_force, internal_force_plane
@@ -481,6 +482,37 @@ def test_overdriven_mesh_stops_and_keeps_output(tmp_path, suffix):
         mm = meshio.read(frames[-1])
         assert mm.point_data["displacement"].shape == (m.nvertices, 3)
         assert "plastic_strain" in mm.cell_data
+
+
+def test_stable_step_collapse_stops_the_run():
+    """dt_min (LS-DYNA's DTMIN): a spike pressed slowly into a Neo-Hookean block
+    crushes the cells at its tip; the predicted step falls to 0.34 of the first
+    by t = 20.  With dt_min=0.5 the run stops where it first falls below half,
+    names a cell at the spike, and keeps what it recorded."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    node = np.argmin((m.p[0] - 0.5) ** 2 + (m.p[1] - 1.0) ** 2)
+    spike = b.nodal_dofs[1, [node]]
+
+    def model():
+        md = Model([b], material=NeoHookean(E=1.0, nu=0.3), density=1.0)
+        md.fix(b.get_dofs(lambda x: x[1] == 0.0).all(), displacement=0.0)
+        md.fix(spike, velocity=-0.02)
+        return md
+
+    free = model().run(20.0, progress=False)
+    assert free.stable_dt[-1][2] < 0.4 * free.stable_dt[0][2]
+    with pytest.raises(StableStepCollapseError) as err:
+        model().run(20.0, progress=False, record={"spike": spike}, dt_min=0.5)
+    e = err.value
+    assert 0.45 < e.step / e.first < 0.5 and e.first == pytest.approx(free.stable_dt[0][2])
+    assert 0.0 < e.time < 20.0 and e.zone == 0 and node in m.t[:, e.cell]
+    assert "dt_min=0.5" in str(e) and f"element {e.cell}" in str(e)
+    res = e.result
+    assert res.time[-1] == pytest.approx(e.time) and res.displacement["spike"].shape[0] > 2
+    assert res.displacement["spike"][-1, 0] == pytest.approx(-0.02 * e.time, rel=1e-6)
+    with pytest.raises(ValueError, match="dt_min"):
+        model().run(1.0, progress=False, dt_min=1.5)
 
 
 def test_energy_blowup_is_detected():

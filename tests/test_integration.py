@@ -282,21 +282,27 @@ def _smoothed_gradients_reference(npts, pptr, pidx, particles, pval, fptr, fnode
 
 @pytest.mark.parametrize("kind, support, grows", [("tri", 2.0, False), ("tri", 4.5, True),
                                                   ("hex", 2.0, False)])
-def test_smoothed_gradients_one_pass_equals_the_two_pass_sums(kind, support, grows,
-                                                             monkeypatch):
-    """The one-pass smoothing kernel (its output grown by doubling where the
-    points see more nodes than its first guess) gives the table of the
-    two-pass sums to the last bit, FE-node entries included (boundary='fe')."""
+def test_smoothed_kernels_equal_the_two_pass_sums(kind, support, grows, monkeypatch):
+    """The smoothing kernels on the inputs a basis gives them (boundary='fe':
+    FE-node entries included): the one-pass table by point
+    (:func:`smoothed_gradients`, its output grown by doubling where the points
+    see more nodes than its first guess) is the two-pass sums' to the last
+    bit; the cell layout written straight from the same inputs
+    (:func:`smoothed_cell_layout`, what the blocks use; its union buffer grown
+    where the cells see more than its first guess) is what ``cell_unions`` and
+    ``fill_entries`` make of that table, to the last bit."""
     from skfem_meshfree import shape as S
+    from skfem_meshfree.integration.smoothing import smoothed_gradients
+    from skfem_meshfree.layout import cell_unions, fill_entries
     calls = []
-    real = S.smoothed_gradients
+    real = S.smoothed_cell_layout
 
     def spy(*args):
         out = real(*args)
         calls.append((args, out))
         return out
 
-    monkeypatch.setattr(S, "smoothed_gradients", spy)
+    monkeypatch.setattr(S, "smoothed_cell_layout", spy)
     m = make_mesh(kind, n={"tri": 6, "hex": 4}[kind] * (2 if grows else 1), jitter=0.2)
     el = skfem.ElementTriP1() if kind == "tri" else skfem.ElementHex1()
     with warnings.catch_warnings():
@@ -304,10 +310,21 @@ def test_smoothed_gradients_one_pass_equals_the_two_pass_sums(kind, support, gro
         MeshfreeBasis(m, el, elements=np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0],
                       support=support)
     assert calls
-    for args, out in calls:
-        ref = _smoothed_gradients_reference(*args)
-        assert np.asarray(args[5]).size > 1  # FE entries present
-        for a, b in zip(out, ref):
+    for args, (loc, V, G, counts) in calls:
+        ncells, nq = args[:2]
+        table = smoothed_gradients(ncells * nq, *args[2:])
+        for a, b in zip(table, _smoothed_gradients_reference(ncells * nq, *args[2:])):
             assert np.array_equal(a, b)
-    args, out = calls[0]
-    assert (out[0][-1] > 32 * args[0] + 64) == grows  # the growth path ran or not
+        assert np.asarray(args[6]).size > 1  # FE entries present
+        ptr, nodes, val, grad = table
+        slot = np.empty(len(nodes), dtype=np.int64)
+        counts_ref = np.zeros(ncells, dtype=np.int64)
+        cell_unions(ptr, nodes, ncells, nq, slot, counts_ref)
+        assert np.array_equal(counts, counts_ref) and loc.shape[0] == counts.max()
+        loc_ref, V_ref, G_ref = np.zeros_like(loc), np.zeros_like(V), np.zeros_like(G)
+        fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc_ref, V_ref, G_ref)
+        assert np.array_equal(loc, loc_ref)
+        assert np.array_equal(V, V_ref) and np.array_equal(G, G_ref)
+        # the growth paths ran (or not): the table by point, the cells' unions
+        assert (ptr[-1] > 32 * ncells * nq + 64) == grows
+        assert (counts.sum() > 48 * ncells + 64) == grows

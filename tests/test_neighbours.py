@@ -28,3 +28,22 @@ def test_cell_search_matches_point_search(kind, spherical):
         d = (np.linalg.norm(xp - x[g], axis=1) if spherical
              else np.abs(xp - x[g]).max(axis=1))
         assert np.array_equal(np.nonzero(d < ap)[0], a[1][a[0][g]:a[0][g + 1]])
+
+
+def test_scatter_max_min_equal_ufunc_at():
+    """scatter_max / scatter_min (the nodal spacings' and overlap estimate's
+    one-pass scatters) give np.maximum.at / np.minimum.at's result, NaN
+    included, for vectors and tables."""
+    from skfem_meshfree.neighbours import scatter_max, scatter_min
+    rng = np.random.default_rng(0)
+    for shape in [(50,), (50, 3)]:
+        idx = rng.integers(0, 50, 500)
+        val = rng.normal(size=(500,) + shape[1:])
+        val[3] = np.nan
+        for ours, ref in ((scatter_max, np.maximum), (scatter_min, np.minimum)):
+            a = rng.normal(size=shape)
+            b = a.copy()
+            with np.errstate(invalid="ignore"):
+                ref.at(a, idx, val)
+            ours(b, idx, val)
+            assert np.array_equal(a, b, equal_nan=True)

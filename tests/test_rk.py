@@ -79,6 +79,12 @@ def test_2d_linear_values_path_equals_the_general_kernel():
         ref = mf.shape.evaluate(x.T, cells, local.T, gradient=True)
         assert np.array_equal(val[0], ref[0]) and np.array_equal(val[1], ref[1])
         assert np.abs(val[2] - ref[2]).max() < 1e-13
+        # the written-out solve inside (rank 3), the pivoted one on the edge
+        # (rank deficient): the general kernel's ranks
+        tv = mf.shape.solve(x.T, cells, local.T, None, False)
+        tg = mf.shape.solve(x.T, cells, local.T, None, True)
+        assert np.array_equal(tv.rank, tg.rank)
+        assert (tv.rank[:300] == 3).all() and (tv.rank[300:] < 3).all()
         # and it reproduces linear fields, particles and FE nodes together
         u = 1.0 + 2.0 * m.p[0] - 3.0 * m.p[1]
         uh = np.add.reduceat(val[2] * u[val[1]], val[0][:-1])
@@ -109,6 +115,10 @@ def test_3d_linear_values_path_equals_the_general_kernel():
         ref = mf.shape.evaluate(x.T, cells, local.T, gradient=True)
         assert np.array_equal(val[0], ref[0]) and np.array_equal(val[1], ref[1])
         assert np.abs(val[2] - ref[2]).max() < 1e-13
+        tv = mf.shape.solve(x.T, cells, local.T, None, False)  # written-out solve inside,
+        tg = mf.shape.solve(x.T, cells, local.T, None, True)  # pivoted on the face
+        assert np.array_equal(tv.rank, tg.rank)
+        assert (tv.rank[:200] == 4).all() and (tv.rank[200:] < 4).all()
         u = 1.0 + 2.0 * m.p[0] - 3.0 * m.p[1] + 0.5 * m.p[2]
         uh = np.add.reduceat(val[2] * u[val[1]], val[0][:-1])
         assert np.abs(uh - (1.0 + 2.0 * x[0] - 3.0 * x[1] + 0.5 * x[2])).max() < 1e-12

@@ -125,3 +125,31 @@ def test_amg_strength_default_and_override(monkeypatch):
     assert seen == [solvers.AMG_STRENGTH, "symmetric"]
     assert solvers.AMG_STRENGTH == ("classical", {"theta": 0.1})
     assert its[None] <= its["symmetric"]
+
+
+def _stretched(A, n=51):
+    """Condensed Poisson system on n x n nodes with x-spacing A times the
+    y-spacing, directional supports (n = 1, c = 2, LBI)."""
+    from skfem.models.poisson import laplace, unit_load
+    m = skfem.MeshQuad1.init_tensor(np.linspace(0.0, A, n), np.linspace(0.0, 1.0, n))
+    b = MeshfreeBasis(m, skfem.ElementQuad1(), order=1, support=2.0,
+                      support_shape="directional")
+    K, f = skfem.asm(laplace, b), skfem.asm(unit_load, b)
+    return skfem.condense(K, f, D=m.boundary_nodes())
+
+
+def test_amg_anisotropic_preset_on_stretched_cells():
+    """strength="anisotropic" (evolution, k = 2, epsilon = 3) keeps the AMG-CG
+    iterations at aspect 10 within 2x of aspect 1 for directional supports
+    (51 x 51 nodes: 12 -> 16); the default classical strength does not (10 ->
+    25), which is why the preset exists."""
+    its = {}
+    for A in (1, 10):
+        sys_ = _stretched(A)
+        for strength in (None, "anisotropic"):
+            s = solver("amg", tol=1e-8, strength=strength)
+            skfem.solve(*sys_, solver=s)
+            its[A, strength] = s.iterations
+    assert its[10, "anisotropic"] <= 2 * its[1, "anisotropic"]
+    assert its[10, None] > 2 * its[1, None]
+    assert solvers.AMG_PRESETS["anisotropic"] == solvers.AMG_STRENGTH_ANISOTROPIC

@@ -12,8 +12,16 @@ from .materials import (
     NeoHookean,
     StVenantKirchhoff,
 )
-from .model import InvertedElementError, Model, Result, SimulationError, smooth_ramp
+from .model import (
+    InvertedElementError,
+    Model,
+    Result,
+    SimulationError,
+    StableStepCollapseError,
+    smooth_ramp,
+)
 
 __all__ = ["Model", "Result", "Material", "LinearElastic", "StVenantKirchhoff", "NeoHookean",
-           "J2Plasticity", "SimulationError", "InvertedElementError", "smooth_ramp",
+           "J2Plasticity", "SimulationError", "InvertedElementError", "StableStepCollapseError",
+           "smooth_ramp",
            "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline"]

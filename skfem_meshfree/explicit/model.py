@@ -67,6 +67,21 @@ class InvertedElementError(SimulationError):
         self.zone, self.cell, self.point, self.x = zone, cell, point, x
 
 
+class StableStepCollapseError(SimulationError):
+    """The stable step fell below ``dt_min`` times its first estimate
+    (:meth:`Model.run`; LS-DYNA's DTMIN of ``*CONTROL_TERMINATION``): the mesh
+    (or the particles' cells) is so distorted somewhere that the run would
+    need ever more steps per unit time.  Attributes ``time``, ``step`` (the
+    predicted stable step), ``first`` (the first estimate), ``zone`` (basis
+    index) and ``cell`` (mesh element) of the cell with the highest frequency
+    proxy, the critical one (``None`` without step prediction)."""
+
+    def __init__(self, message, result=None, time=None, step=None, first=None, zone=None,
+                 cell=None):
+        super().__init__(message, result, time)
+        self.step, self.first, self.zone, self.cell = step, first, zone, cell
+
+
 @dataclass
 class Result:
     """What a run recorded.
@@ -593,7 +608,7 @@ class Model:
     def run(self, t_end, dt=None, safety=0.9, record=None, record_every=1, output=None,
             output_every=None, progress=True, unsafe_dt=False, reestimate_every=500,
             reestimate_strain=0.1,
-            energy_tolerance=0.1, max_steps=None):
+            energy_tolerance=0.1, max_steps=None, dt_min=None):
         r"""Advance the model from its current time to ``t_end``.
 
         Parameters
@@ -636,6 +651,11 @@ class Model:
             exceeds it (once the energies are above round-off).
         max_steps : int, optional
             Stop with :class:`SimulationError` after this many steps.
+        dt_min : float, optional
+            Stop with :class:`StableStepCollapseError` once the stable step
+            (as predicted between estimates, or estimated) falls below
+            ``dt_min`` times its first estimate, e.g. 0.01: LS-DYNA's DTMIN.
+            Default: no such limit.
 
         Returns
         -------
@@ -643,7 +663,7 @@ class Model:
 
         Raises
         ------
-        InvertedElementError, SimulationError
+        InvertedElementError, StableStepCollapseError, SimulationError
             With ``.result``: everything recorded until the failure (output
             flushed).
         """
@@ -676,6 +696,10 @@ class Model:
         if not np.isfinite(step):
             raise ValueError("the stable step is infinite (no stiffness on free DOFs); "
                              "give dt.")
+        if dt_min is not None and not (0.0 < float(dt_min) < 1.0):
+            raise ValueError(f"dt_min={dt_min!r}: give a fraction of the first stable step "
+                             "in (0, 1), e.g. 0.01, or None.")
+        dt_first = dt_crit
         nsteps_est = int(np.ceil((t_end - self.t) / step))
         if output_every is None:
             output_every = max(1, nsteps_est // 50)
@@ -814,6 +838,9 @@ class Model:
                             "estimate) or a smaller dt.", time=self.t)
                 if auto:
                     step = safety * follow.dt_est * factor
+                if dt_min is not None and follow.dt_est * factor < dt_min * dt_first:
+                    self._step_collapse(follow, follow.dt_est * factor, dt_first, dt_min,
+                                        nstep)
                 fc_new = self._contact_forces(self.t, step) if self.contacts else zeros
                 a = self._accelerations(fi_new, fe_new, fc_new)
                 step_next = next_step(self.t)
@@ -886,6 +913,24 @@ class Model:
         logger.info("run: %d steps to t = %.6g in %.2f s, final energy balance %.2e",
                     nstep, self.t, res.wall_time, res.energy["balance"][-1])
         return res
+
+    def _step_collapse(self, follow, pred, first, dt_min, nstep):
+        """Raise :class:`StableStepCollapseError`, naming the critical cell."""
+        zone = cell = None
+        where = ""
+        if follow.monitor and follow.kappa is not None:
+            r = [(k * om) if len(om) else np.zeros(1) for k, om in zip(follow.kappa, self._omega)]
+            zone = int(np.argmax([x.max() for x in r]))
+            tb = self.tables[zone]
+            cell = int(tb.cell[::tb.nq][int(np.argmax(r[zone]))])
+            where = (f"; the critical cell is mesh element {cell} (basis {zone}), at "
+                     f"{np.round(self.mesh.p[:, self.mesh.t[:, cell]].mean(axis=1), 6)} in "
+                     "the reference configuration")
+        raise StableStepCollapseError(
+            f"the stable step {pred:.4g} fell below dt_min={dt_min:g} times its first "
+            f"estimate {first:.4g} at t = {self.t:.6g} (step {nstep}){where}: the model is "
+            "too distorted to go on at a bearable cost.", time=self.t, step=pred, first=first,
+            zone=zone, cell=cell)
 
     # -- contact hooks (rigid tools, :mod:`.contact`) ------------------------------
 

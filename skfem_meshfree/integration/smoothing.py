@@ -597,3 +597,98 @@ def smoothed_gradients(npts, pptr, pidx, particles, pval, fptr, fnodes, fval, sp
         return ptr, nodes[:n].copy(), val[:n].copy(), grad[:n].copy()
     nodes, val, grad = nodes[:n], val[:n], grad[:n]
     return ptr, nodes, val, grad
+
+
+@numba.njit(cache=True, inline="always")
+def _add_node(n, slot, un, c):
+    """Append node ``n`` at ``un[c]`` unless marked in ``slot``; the new count."""
+    if slot[n] < 0:
+        slot[n] = 0
+        un[c] = n
+        return c + 1
+    return c
+
+
+@numba.njit(cache=True, nogil=True)
+def smoothed_cell_layout(ncells, nq, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr,
+                         sidx, snw, vol, nnodes):
+    """:func:`smoothed_gradients` written straight into a cell layout (eq. 15).
+
+    The value points are ``nq`` per cell, cell by cell (``ncells * nq`` of
+    them, then the boundary points, as in :func:`smoothed_gradients`).  Each
+    cell's local functions are the distinct nodes seen by its value points and
+    their boundary points, in ascending order (the slots of
+    :func:`~skfem_meshfree.layout.cell_unions`); each value and gradient is
+    summed in the order :func:`smoothed_gradients` sums it, so the layout is
+    the one :func:`smoothed_gradients`, ``cell_unions`` and ``fill_entries``
+    build, to the last bit, without the table by point in between.
+
+    Returns ``loc_nodes (rows, ncells)``, ``V (rows, ncells, nq)``, ``G
+    (rows, dim, ncells, nq)`` and ``counts (ncells,)``, ``rows`` the largest
+    count; padding is zero.
+    """
+    npts = ncells * nq
+    dim = snw.shape[1]
+    nall = len(pptr) - 1
+    nod = np.empty(len(pidx), dtype=np.int64)  # the particles' global nodes
+    for p in range(len(pidx)):
+        nod[p] = particles[pidx[p]]
+    slot = np.full(nnodes, -1, dtype=np.int64)
+    seen = np.full(nall, -1, dtype=np.int64)  # boundary point visited by cell e
+    counts = np.zeros(ncells, dtype=np.int64)
+    uptr = np.zeros(ncells + 1, dtype=np.int64)
+    cap = 48 * ncells + 64  # grown by doubling where the cells see more
+    un = np.empty(cap, dtype=np.int64)
+    # pass 1: each cell's distinct nodes (over its distinct points), ascending
+    for e in range(ncells):
+        base = uptr[e]
+        c = base
+        for g in range(e * nq, (e + 1) * nq):
+            for j in range(sptr[g] - 1, sptr[g + 1]):  # j = sptr[g] - 1: the point itself
+                r = g if j < sptr[g] else npts + sidx[j]
+                if seen[r] == e:
+                    continue
+                seen[r] = e
+                if c + (pptr[r + 1] - pptr[r]) + (fptr[r + 1] - fptr[r]) > cap:
+                    cap = 2 * cap + (pptr[r + 1] - pptr[r]) + (fptr[r + 1] - fptr[r])
+                    u2 = np.empty(cap, dtype=np.int64)
+                    u2[:c] = un[:c]
+                    un = u2
+                for p in range(pptr[r], pptr[r + 1]):
+                    c = _add_node(nod[p], slot, un, c)
+                for p in range(fptr[r], fptr[r + 1]):
+                    c = _add_node(fnodes[p], slot, un, c)
+        un[base:c].sort()
+        for i in range(base, c):
+            slot[un[i]] = -1
+        counts[e] = c - base
+        uptr[e + 1] = c
+    rows = max(1, counts.max()) if ncells else 1
+    loc = np.zeros((rows, ncells), dtype=np.int64)
+    V = np.zeros((rows, ncells, nq))
+    G = np.zeros((rows, dim, ncells, nq))
+    # pass 2: the sums of smoothed_gradients, into the cell's slots
+    for e in range(ncells):
+        for i in range(uptr[e], uptr[e + 1]):
+            slot[un[i]] = i - uptr[e]
+            loc[i - uptr[e], e] = un[i]
+        for q in range(nq):
+            g = e * nq + q
+            for p in range(pptr[g], pptr[g + 1]):
+                V[slot[nod[p]], e, q] += pval[p]
+            for p in range(fptr[g], fptr[g + 1]):
+                V[slot[fnodes[p]], e, q] += fval[p]
+            inv = 1.0 / vol[g]
+            for s in range(sptr[g], sptr[g + 1]):
+                r = npts + sidx[s]
+                for p in range(pptr[r], pptr[r + 1]):
+                    k = slot[nod[p]]
+                    for d in range(dim):
+                        G[k, d, e, q] += pval[p] * snw[s, d] * inv
+                for p in range(fptr[r], fptr[r + 1]):
+                    k = slot[fnodes[p]]
+                    for d in range(dim):
+                        G[k, d, e, q] += fval[p] * snw[s, d] * inv
+        for i in range(uptr[e], uptr[e + 1]):
+            slot[un[i]] = -1
+    return loc, V, G, counts
