@@ -19,10 +19,11 @@ punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
 energy stays below 1% of the internal energy after the ramp and two speeds give
 the same force-stroke curve (``--speeds 25 40``); both are reported.
 
-Runs FE-only, driven on past the full stroke (``--fe-stroke``, 1.45 in) until
-it fails: an element inverts (``InvertedElementError``) or its stable step
-falls below ``DT_MIN`` (1%) of the first (``StableStepCollapseError``, LS-DYNA's
-DTMIN), and coupled to the full stroke (or on, ``--coupled-stroke``); writes ``forging_fe.xdmf``,
+Runs FE-only, driven on past the full stroke (``--fe-stroke``, 1.55 in: past the
+anvil, which no run reaches) until it fails: an element inverts
+(``InvertedElementError``) or its stable step falls below ``DT_MIN`` (1%) of the
+first (``StableStepCollapseError``, LS-DYNA's DTMIN), and coupled to the full
+stroke (or on, ``--coupled-stroke``); writes ``forging_fe.xdmf``,
 ``forging_coupled.xdmf``, the figures ``forging_meshes.png`` (fig. 4: the
 deformed meshes side by side at equal stroke, the meshfree particles as
 points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
@@ -372,7 +373,7 @@ if __name__ == "__main__":
     ap.add_argument("--n", type=int, default=40, help="elements along x (40 or 80)")
     ap.add_argument("--quick", action="store_true", help="40 x 30 to 0.1 in")
     ap.add_argument("--speeds", type=float, nargs="+", default=[40.0])
-    ap.add_argument("--fe-stroke", type=float, default=1.45,
+    ap.add_argument("--fe-stroke", type=float, default=1.55,
                     help="drive FE-only this far (it stops where an element inverts or "
                          "its stable step falls below DT_MIN of the first)")
     ap.add_argument("--coupled-stroke", type=float, default=None,

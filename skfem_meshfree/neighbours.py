@@ -60,11 +60,20 @@ def mesh_edges(mesh):
 
 
 @numba.njit(cache=True, nogil=True)
+def _check_indices(idx, n):
+    for i in range(len(idx)):
+        if idx[i] >= n or idx[i] < -n:
+            raise IndexError("scatter_max / scatter_min: an index is out of range")
+
+
+@numba.njit(cache=True, nogil=True)
 def scatter_max(out, idx, val):
     """``np.maximum.at(out, idx, val)`` in one pass (NaN propagates as there):
-    ``out`` (n,) with ``val`` (m,), or ``out`` (n, k) with ``val`` (m, k)."""
+    ``out`` (n,) with ``val`` (m,), or ``out`` (n, k) with ``val`` (m, k), both
+    C-contiguous floats; an index outside [-n, n) raises IndexError."""
     o = out.reshape(out.shape[0], -1)
     v = val.reshape(val.shape[0], -1)
+    _check_indices(idx, o.shape[0])
     for i in range(len(idx)):
         for k in range(o.shape[1]):
             x = v[i, k]
@@ -77,6 +86,7 @@ def scatter_min(out, idx, val):
     """``np.minimum.at(out, idx, val)`` in one pass, as :func:`scatter_max`."""
     o = out.reshape(out.shape[0], -1)
     v = val.reshape(val.shape[0], -1)
+    _check_indices(idx, o.shape[0])
     for i in range(len(idx)):
         for k in range(o.shape[1]):
             x = v[i, k]

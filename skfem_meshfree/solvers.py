@@ -120,7 +120,8 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None,
         pyamg's strength of connection (``smoothed_aggregation_solver``'s
         ``strength``), default :data:`AMG_STRENGTH`; ``"anisotropic"``:
         :data:`AMG_STRENGTH_ANISOTROPIC`, for stretched cells (directional
-        supports); ``"symmetric"`` is pyamg's own default.
+        supports); ``"default"``: :data:`AMG_STRENGTH`; ``"symmetric"`` is
+        pyamg's own default.
 
     Returns
     -------

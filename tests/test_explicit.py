@@ -515,6 +515,24 @@ def test_stable_step_collapse_stops_the_run():
         model().run(1.0, progress=False, dt_min=1.5)
 
 
+def test_stable_step_collapse_names_the_zone_and_cell():
+    """In a coupled model (FE for x < 0.5, meshfree beyond) a spike pressed into
+    either part: StableStepCollapseError names the zone that sets the step
+    (0: the FE basis, 1: the meshfree one) and a cell at the spike."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
+    m = m.with_subdomains({"fe": lambda x: x[0] < 0.5, "mf": lambda x: x[0] >= 0.5})
+    fe = skfem.Basis(m, vec("quad"), elements="fe", intorder=3)
+    mf = MeshfreeBasis(m, vec("quad"), elements="mf", order=1, support=2.0)
+    for xs, zone in ((0.25, 0), (0.75, 1)):
+        md = Model([fe, mf], material=NeoHookean(E=1.0, nu=0.3), density=1.0)
+        md.fix(fe.get_dofs(lambda x: x[1] == 0.0).all(), displacement=0.0)
+        node = np.argmin((m.p[0] - xs) ** 2 + (m.p[1] - 1.0) ** 2)
+        md.fix(fe.nodal_dofs[1, [node]], velocity=-0.02)
+        with pytest.raises(StableStepCollapseError) as err:
+            md.run(25.0, progress=False, dt_min=0.8)
+        assert err.value.zone == zone and node in m.t[:, err.value.cell]
+
+
 def test_energy_blowup_is_detected():
     """An unstable step (unsafe_dt) is stopped by the energy check."""
     m = make_mesh("quad", 4)

@@ -325,6 +325,7 @@ def test_smoothed_kernels_equal_the_two_pass_sums(kind, support, grows, monkeypa
         fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc_ref, V_ref, G_ref)
         assert np.array_equal(loc, loc_ref)
         assert np.array_equal(V, V_ref) and np.array_equal(G, G_ref)
-        # the growth paths ran (or not): the table by point, the cells' unions
+        # the cases that must grow the buffers (the table by point, the cells'
+        # unions: more entries than the first guess) and those that need not
         assert (ptr[-1] > 32 * ncells * nq + 64) == grows
         assert (counts.sum() > 48 * ncells + 64) == grows

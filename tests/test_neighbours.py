@@ -47,3 +47,5 @@ def test_scatter_max_min_equal_ufunc_at():
                 ref.at(a, idx, val)
             ours(b, idx, val)
             assert np.array_equal(a, b, equal_nan=True)
+            with pytest.raises(IndexError):
+                ours(b, np.array([0, 50]), val[:2])

@@ -85,6 +85,7 @@ def test_2d_linear_values_path_equals_the_general_kernel():
         tg = mf.shape.solve(x.T, cells, local.T, None, True)
         assert np.array_equal(tv.rank, tg.rank)
         assert (tv.rank[:300] == 3).all() and (tv.rank[300:] < 3).all()
+        assert np.abs(tv.resid - tg.resid).max() < 1e-13
         # and it reproduces linear fields, particles and FE nodes together
         u = 1.0 + 2.0 * m.p[0] - 3.0 * m.p[1]
         uh = np.add.reduceat(val[2] * u[val[1]], val[0][:-1])
@@ -119,6 +120,39 @@ def test_3d_linear_values_path_equals_the_general_kernel():
         tg = mf.shape.solve(x.T, cells, local.T, None, True)  # pivoted on the face
         assert np.array_equal(tv.rank, tg.rank)
         assert (tv.rank[:200] == 4).all() and (tv.rank[200:] < 4).all()
+        assert np.abs(tv.resid - tg.resid).max() < 1e-13
         u = 1.0 + 2.0 * m.p[0] - 3.0 * m.p[1] + 0.5 * m.p[2]
         uh = np.add.reduceat(val[2] * u[val[1]], val[0][:-1])
         assert np.abs(uh - (1.0 + 2.0 * x[0] - 3.0 * x[1] + 0.5 * x[2])).max() < 1e-12
+
+
+def test_written_out_moment_solves():
+    """rk._ldl3 / rk._ldl4 (the n = 1 value kernels' moment solves): on a
+    well-conditioned SPD matrix they take the written-out path and solve it to
+    round-off, the pivoted solve's answer; on a singular or near-singular one
+    they decline (False, c untouched), so the pivoted solve keeps those."""
+    from skfem_meshfree import rk
+    rng = np.random.default_rng(5)
+    for m in (3, 4):
+        A = rng.normal(size=(m, m))
+        M = A @ A.T + m * np.eye(m)
+        b = rng.normal(size=m)
+        c = np.zeros(m)
+        if m == 3:
+            ok = rk._ldl3(M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2], b[0], b[1],
+                          b[2], rk.PIVOT_TOL, c)
+        else:
+            ok = rk._ldl4(M, b, rk.PIVOT_TOL, c)
+        assert ok and np.abs(M @ c - b).max() < 1e-13
+        assert np.allclose(c, rk.solve_moment_system(M, b)[0], rtol=1e-13, atol=1e-14)
+        v = rng.normal(size=(m, m - 1))
+        S = v @ v.T  # rank m - 1
+        S2 = S + 1e-13 * np.eye(m)  # full rank, but not clearly
+        for bad in (S, S2):
+            c = np.full(m, 7.0)
+            if m == 3:
+                ok = rk._ldl3(bad[0, 0], bad[0, 1], bad[0, 2], bad[1, 1], bad[1, 2],
+                              bad[2, 2], b[0], b[1], b[2], rk.PIVOT_TOL, c)
+            else:
+                ok = rk._ldl4(bad, b, rk.PIVOT_TOL, c)
+            assert not ok and (c == 7.0).all()

@@ -73,8 +73,9 @@ class StableStepCollapseError(SimulationError):
     (or the particles' cells) is so distorted somewhere that the run would
     need ever more steps per unit time.  Attributes ``time``, ``step`` (the
     predicted stable step), ``first`` (the first estimate), ``zone`` (basis
-    index) and ``cell`` (mesh element) of the cell with the highest frequency
-    proxy, the critical one (``None`` without step prediction)."""
+    index: the zone that sets the predicted step) and ``cell`` (mesh element:
+    that zone's cell with the highest frequency proxy, the most compressed;
+    ``None`` without step prediction)."""
 
     def __init__(self, message, result=None, time=None, step=None, first=None, zone=None,
                  cell=None):
@@ -669,6 +670,9 @@ class Model:
         """
         if not (0 < safety <= 1):
             raise ValueError(f"safety={safety!r} must lie in (0, 1].")
+        if dt_min is not None and not (0.0 < float(dt_min) < 1.0):
+            raise ValueError(f"dt_min={dt_min!r}: give a fraction of the first stable step "
+                             "in (0, 1), e.g. 0.01, or None.")
         if not t_end > self.t:
             raise ValueError(f"t_end={t_end!r} must be later than the model's time {self.t}.")
         record = dict(record or {})
@@ -696,9 +700,6 @@ class Model:
         if not np.isfinite(step):
             raise ValueError("the stable step is infinite (no stiffness on free DOFs); "
                              "give dt.")
-        if dt_min is not None and not (0.0 < float(dt_min) < 1.0):
-            raise ValueError(f"dt_min={dt_min!r}: give a fraction of the first stable step "
-                             "in (0, 1), e.g. 0.01, or None.")
         dt_first = dt_crit
         nsteps_est = int(np.ceil((t_end - self.t) / step))
         if output_every is None:
@@ -919,10 +920,15 @@ class Model:
         zone = cell = None
         where = ""
         if follow.monitor and follow.kappa is not None:
-            r = [(k * om) if len(om) else np.zeros(1) for k, om in zip(follow.kappa, self._omega)]
-            zone = int(np.argmax([x.max() for x in r]))
-            tb = self.tables[zone]
-            cell = int(tb.cell[::tb.nq][int(np.argmax(r[zone]))])
+            # the zone that sets the predicted step (largest kappa omega), and in
+            # it the cell with the highest frequency proxy
+            drive = [float((k * om).max()) if len(om) else -np.inf
+                     for k, om in zip(follow.kappa, self._omega)]
+            if max(drive) > -np.inf:
+                zone = int(np.argmax(drive))
+                tb = self.tables[zone]
+                cell = int(tb.cell[::tb.nq][int(np.argmax(self._omega[zone]))])
+        if cell is not None:
             where = (f"; the critical cell is mesh element {cell} (basis {zone}), at "
                      f"{np.round(self.mesh.p[:, self.mesh.t[:, cell]].mean(axis=1), 6)} in "
                      "the reference configuration")
