@@ -60,38 +60,32 @@ def mesh_edges(mesh):
 
 
 @numba.njit(cache=True, nogil=True)
-def _check_indices(idx, n):
+def _scatter_extreme(out, idx, val, largest):
+    """``np.maximum.at`` (``largest``) or ``np.minimum.at`` in one pass, NaN
+    propagating as there; checks the indices first."""
+    o = out.reshape(out.shape[0], -1)
+    v = val.reshape(val.shape[0], -1)
+    n = o.shape[0]
     for i in range(len(idx)):
         if idx[i] >= n or idx[i] < -n:
             raise IndexError("scatter_max / scatter_min: an index is out of range")
+    for i in range(len(idx)):
+        for k in range(o.shape[1]):
+            x = v[i, k]
+            if (x > o[idx[i], k] if largest else x < o[idx[i], k]) or x != x:
+                o[idx[i], k] = x
 
 
-@numba.njit(cache=True, nogil=True)
 def scatter_max(out, idx, val):
     """``np.maximum.at(out, idx, val)`` in one pass (NaN propagates as there):
     ``out`` (n,) with ``val`` (m,), or ``out`` (n, k) with ``val`` (m, k), both
     C-contiguous floats; an index outside [-n, n) raises IndexError."""
-    o = out.reshape(out.shape[0], -1)
-    v = val.reshape(val.shape[0], -1)
-    _check_indices(idx, o.shape[0])
-    for i in range(len(idx)):
-        for k in range(o.shape[1]):
-            x = v[i, k]
-            if x > o[idx[i], k] or x != x:
-                o[idx[i], k] = x
+    _scatter_extreme(out, idx, val, True)
 
 
-@numba.njit(cache=True, nogil=True)
 def scatter_min(out, idx, val):
     """``np.minimum.at(out, idx, val)`` in one pass, as :func:`scatter_max`."""
-    o = out.reshape(out.shape[0], -1)
-    v = val.reshape(val.shape[0], -1)
-    _check_indices(idx, o.shape[0])
-    for i in range(len(idx)):
-        for k in range(o.shape[1]):
-            x = v[i, k]
-            if x < o[idx[i], k] or x != x:
-                o[idx[i], k] = x
+    _scatter_extreme(out, idx, val, False)
 
 
 def nodal_spacing(mesh, nodes=None, edges=None):
