@@ -1,11 +1,11 @@
 """A zone's cell layout built block by block: bounded memory, several threads.
 
 The integration points, neighbour lists and shape functions of a zone are
-computed for one block of cells at a time (:data:`BLOCK_CELLS` cells), as the
-block's own layout (for the smoothed schemes straight from the shape functions
-at the points, :func:`~skfem_meshfree.integration.smoothing.smoothed_cell_layout`),
-and copied into the :class:`~skfem_meshfree.layout.CellLayout` as soon as a block
-is done, so that the transient memory is that of a few blocks, not of the
+computed for one block of cells at a time (:data:`BLOCK_CELLS` cells) and
+written into the zone's :class:`~skfem_meshfree.layout.CellLayout` by the thread
+that computed them (for the smoothed schemes straight from the shape functions
+at the points, :class:`~skfem_meshfree.integration.smoothing.SmoothedCells`),
+so that the transient memory is that of a block per thread, not of the
 whole zone: no array sized by all points times their neighbours exists
 beyond the layout that the basis keeps.
 
@@ -26,7 +26,9 @@ Orientation: as :mod:`skfem_meshfree.layout` (scikit-fem's, cell-major).
 """
 import logging
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 
 import numba
 import numpy as np
@@ -60,20 +62,25 @@ def default_threads():
 
 
 class _Growing:
-    """The layout arrays, ``rows`` local functions deep, grown on demand."""
+    """The layout arrays, ``rows`` local functions deep, grown on demand.
 
-    def __init__(self, rows, ncells, nq, dim):
+    Blocks write into them from several threads (:meth:`writing`); growing
+    replaces the arrays, so it waits until no block is writing."""
+
+    def __init__(self, ncells, nq, dim):
         self.ncells, self.nq, self.dim = ncells, nq, dim
         self.rows = 0
         self.loc_nodes = self.V = self.G = None
-        self.grow(rows)
+        self._cond = threading.Condition()
+        self._writers = 0
 
     def grow(self, rows):
-        """At least ``rows`` local functions deep (half as many again spare)."""
+        """At least ``rows`` local functions deep: the first time twice as many
+        (at least 8 more), after that half as many again spare."""
         if rows <= self.rows:
             return
+        rows = max(rows, (3 * self.rows) // 2) if self.rows else max(2 * rows, rows + 8)
         if self.rows:
-            rows = max(rows, (3 * self.rows) // 2)
             logger.debug("layout grown from %d to %d local functions", self.rows, rows)
         old, used = (self.loc_nodes, self.V, self.G), self.rows
         # np.zeros gets zeroed pages from the OS lazily: unused rows cost nothing
@@ -86,28 +93,45 @@ class _Growing:
             self.G[:used] = old[2][:used]
         self.rows = rows
 
+    @contextmanager
+    def writing(self, rows):
+        """The arrays ``(loc_nodes, V, G)``, at least ``rows`` deep, not grown
+        (replaced) until the block is written."""
+        with self._cond:
+            while rows > self.rows and self._writers:
+                self._cond.wait()
+            self.grow(rows)
+            self._writers += 1
+            arrays = self.loc_nodes, self.V, self.G
+        try:
+            yield arrays
+        finally:
+            with self._cond:
+                self._writers -= 1
+                self._cond.notify_all()
 
-def _block_layout(zone, shape, scheme, rule, intorder, segment_points, tind):
-    """Points and layout of cells ``tind``: ``loc_nodes (rows, n)``, ``V (rows,
-    n, nq)``, ``G (rows, dim, n, nq)`` (``rows`` the block's largest function
-    count, zero padding) and the function count of every cell."""
+
+def _block_plan(zone, shape, scheme, rule, intorder, segment_points, tind):
+    """Points of cells ``tind``, their function counts, and ``fill(loc, V, G)``,
+    which writes the cells' layout into ``loc (>= rows, n)``, ``V (>= rows, n,
+    nq)``, ``G (>= rows, dim, n, nq)`` (views of the zone's layout), ``rows``
+    the block's largest count."""
     pts = integration_points(zone, scheme, rule=rule, intorder=intorder,
                              segment_points=segment_points, tind=tind)
     ncells, nq = pts.dx.shape
     if pts.smoothing is not None:  # smoothed gradients, straight into the layout
-        loc, V, G, counts = shape.smoothed_layout(pts.x, pts.cells, pts.local,
-                                                  pts.smoothing, pts.dx.ravel(), nq)
-        return pts, (loc, V, G), counts
+        plan = shape.smoothed_cells(pts.x, pts.cells, pts.local, pts.smoothing,
+                                    pts.dx.ravel(), nq)
+        return pts, plan.counts, plan.fill
     ptr, nodes, val, grad = shape.evaluate(pts.x, pts.cells, pts.local)
     slot = np.empty(len(nodes), dtype=np.int64)
     counts = np.zeros(ncells, dtype=np.int64)
     cell_unions(ptr, nodes, ncells, nq, slot, counts)
-    rows = max(int(counts.max(initial=0)), 1)
-    loc = np.zeros((rows, ncells), dtype=np.int64)
-    V = np.zeros((rows, ncells, nq))
-    G = np.zeros((rows, zone.dim, ncells, nq))
-    fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc, V, G)
-    return pts, (loc, V, G), counts
+
+    def fill(loc, V, G):
+        fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc, V, G)
+
+    return pts, counts, fill
 
 
 def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2,
@@ -150,11 +174,22 @@ def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2
     starts = np.arange(0, max(ncells, 1), block)
     bounds = [(int(s), int(min(s + block, ncells))) for s in starts]
 
+    # what the basis keeps must fit (each block's search checks its own transient)
+    probe = integration_points(zone, scheme, rule=rule, intorder=intorder,
+                               segment_points=segment_points, tind=tind[:1])
+    nq = probe.dx.shape[1]
+    shape.check_memory(tind, nq)
+
+    out = _Growing(ncells, nq, zone.dim)
+    x, dx = np.empty((zone.dim, ncells, nq)), np.empty((ncells, nq))
+    counts_all = np.zeros(ncells, dtype=np.int64)
+
     def run(i):
+        """Block i, written into the layout by the thread that computed it."""
         lo, hi = bounds[i]
         try:
-            return _block_layout(zone, shape, scheme, rule, intorder, segment_points,
-                                 tind[lo:hi])
+            pts, counts, fill = _block_plan(zone, shape, scheme, rule, intorder,
+                                            segment_points, tind[lo:hi])
         except InconsistentMomentError as err:
             if len(bounds) == 1:
                 raise
@@ -162,43 +197,30 @@ def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2
                 f"{err} (The basis is built in blocks of {block} cells; the counts and "
                 f"the suggested support above are those of the first block with such "
                 f"points, zone cells {lo}-{hi - 1} of {ncells}.)") from None
+        with out.writing(int(counts.max(initial=1))) as (L, V, G):
+            fill(L[:, lo:hi], V[:, lo:hi], G[:, :, lo:hi])
+        x[:, lo:hi] = pts.x.T.reshape(zone.dim, hi - lo, nq)
+        dx[lo:hi] = pts.dx
+        counts_all[lo:hi] = counts
 
-    # what the basis keeps must fit (each block's search checks its own transient)
-    probe = integration_points(zone, scheme, rule=rule, intorder=intorder,
-                               segment_points=segment_points, tind=tind[:1])
-    shape.check_memory(tind, probe.dx.shape[1])
-
-    counts_all = np.zeros(ncells, dtype=np.int64)
-    out = x = dx = X = W = None
-    ahead = max(1, threads)
-    with ThreadPoolExecutor(max_workers=ahead) as pool:
-        pending = {}
-        for i, (lo, hi) in enumerate(bounds):
-            for j in range(i, min(i + ahead, len(bounds))):  # a few blocks in flight
-                if j not in pending:
-                    pending[j] = pool.submit(run, j) if threads > 1 else None
-            fut = pending.pop(i)
-            pts, (loc, V, G), counts = fut.result() if fut else run(i)
-            nq = pts.dx.shape[1]
-            if out is None:
-                first = int(counts.max(initial=1))
-                out = _Growing(max(2 * first, first + 8), ncells, nq, zone.dim)
-                x, dx = np.empty((zone.dim, ncells, nq)), np.empty((ncells, nq))
-                X, W = pts.X, pts.W
-            out.grow(int(counts.max(initial=0)))
-            x[:, lo:hi] = pts.x.T.reshape(zone.dim, hi - lo, nq)
-            dx[lo:hi] = pts.dx
-            counts_all[lo:hi] = counts
-            k = loc.shape[0]
-            out.loc_nodes[:k, lo:hi] = loc
-            out.V[:k, lo:hi] = V
-            out.G[:k, :, lo:hi] = G
-            del pts, loc, V, G
+    if threads > 1 and len(bounds) > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            futures = [pool.submit(run, i) for i in range(len(bounds))]
+            try:
+                for f in futures:  # in order: the first failing block's error
+                    f.result()
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+    else:
+        for i in range(len(bounds)):
+            run(i)
     release_trees(zone.xp)  # the particles' search trees are rebuilt if needed
     nbfun = max(int(counts_all.max(initial=0)), 1)
     loc_nodes, V, G = out.loc_nodes[:nbfun], out.V[:nbfun], out.G[:nbfun]
     pad_local_nodes(loc_nodes, counts_all)
     logger.info("layout of %d cells in %d block(s) of %d, %d thread(s), %d local "
                 "functions per cell", ncells, len(bounds), block, threads, nbfun)
-    return X, W, CellLayout(x, dx, np.repeat(tind, x.shape[2]), loc_nodes, V, G,
+    return probe.X, probe.W, CellLayout(x, dx, np.repeat(tind, x.shape[2]), loc_nodes, V, G,
                             counts_all)

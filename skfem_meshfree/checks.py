@@ -174,14 +174,27 @@ def _indices(arr, ne, what, empty_ok):
     return idx
 
 
-def _diameters(pv):
-    """Largest vertex distance of each cell, pv (dim, nv, ncells)."""
-    nv = pv.shape[1]
-    d = np.zeros(pv.shape[2])
-    for i in range(nv):
-        for j in range(i + 1, nv):
-            d = np.maximum(d, np.sqrt(((pv[:, i] - pv[:, j]) ** 2).sum(axis=0)))
+@numba.njit(cache=True, nogil=True)
+def _vertex_distances(p, t):
+    """Largest vertex distance of each cell ``t`` (nv, ne) of the points ``p``
+    (dim, n)."""
+    dim = p.shape[0]
+    nv, ne = t.shape
+    d = np.zeros(ne)
+    for e in range(ne):
+        for i in range(nv):
+            for j in range(i + 1, nv):
+                r = 0.0
+                for k in range(dim):
+                    r += (p[k, t[i, e]] - p[k, t[j, e]]) ** 2
+                d[e] = max(d[e], np.sqrt(r))
     return d
+
+
+def diameters(mesh, cells):
+    """Largest vertex distance of each of the elements ``cells`` of ``mesh``."""
+    return _vertex_distances(np.ascontiguousarray(mesh.p, dtype=np.float64),
+                             np.ascontiguousarray(mesh.t[:, cells], dtype=np.int64))
 
 
 def _reference_gradients(elem, X, nloc):
@@ -254,8 +267,7 @@ def check_zone_mesh(mesh, elem, tind, topology=None):
         raise InvalidMeshError(
             f"node {n} of the meshfree zone has non-finite coordinates {_fmt(p[:, n])} "
             f"({int(bad.sum())} such node(s)); fix the mesh's coordinates.")
-    pv = p[:, mesh.t[:, tind]]  # (dim, nv, ne)
-    diam = _diameters(pv)
+    diam = diameters(mesh, tind)
     _check_coincident(mesh, nodes, topology.edges)
     # Jacobians in coordinates relative to vertex 0 and scaled by the cell's
     # diameter (O(1) for a well-shaped cell): simplices at a vertex (constant),
@@ -277,8 +289,8 @@ def check_zone_mesh(mesh, elem, tind, topology=None):
         k = np.flatnonzero(zero)[0]
         raise InvalidMeshError(
             f"element {tind[k]} of the meshfree zone has zero {what} (nodes "
-            f"{mesh.t[:, tind[k]].tolist()} at {_fmt(pv[:, :, k].T)}; {int(zero.sum())} "
-            f"such element(s)); remove or repair degenerate elements.")
+            f"{mesh.t[:, tind[k]].tolist()} at {_fmt(p[:, mesh.t[:, tind[k]]].T)}; "
+            f"{int(zero.sum())} such element(s)); remove or repair degenerate elements.")
     tangled = ((det.min(axis=1) < -DEGENERATE_TOL * big)
                & (det.max(axis=1) > DEGENERATE_TOL * big))
     if tangled.any():
@@ -404,7 +416,7 @@ def inverse_map(mesh, elem, x, cells, maxiter=30):
         return X
     pv = mesh.p[:, mesh.t[:, cells]]  # (dim, nv, npts)
     p0 = pv[:, 0]
-    s = _diameters(pv)
+    s = diameters(mesh, cells)
     s = np.where(s > 0, s, 1.0)
     q = (pv - p0[:, None]) / s
     y = (x - p0) / s

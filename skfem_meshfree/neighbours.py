@@ -435,7 +435,7 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     ap = _radii(ap, npart, x.shape[1])
     ucells, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical, ap.ndim == 2)
     ncand, npairs, nbytes = _estimate(npts, cell_slot, centre, reach, xp, ap, spherical,
-                                      sample=256)
+                                      sample=64)
     limit = memory_limit()
     if nbytes > limit:
         raise SupportTooLargeError(
@@ -451,6 +451,24 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
                               np.ascontiguousarray(ap.reshape(npart, -1)), bool(spherical))
 
 
+@numba.njit(cache=True, nogil=True)
+def _bounding_boxes(p, t):
+    """Lowest and highest vertex coordinates ``(dim, ne)`` of the cells ``t``
+    (nv, ne) of the points ``p`` (dim, n)."""
+    dim = p.shape[0]
+    nv, ne = t.shape
+    lo = np.empty((dim, ne))
+    hi = np.empty((dim, ne))
+    for e in range(ne):
+        for d in range(dim):
+            a = b = p[d, t[0, e]]
+            for v in range(1, nv):
+                a = min(a, p[d, t[v, e]])
+                b = max(b, p[d, t[v, e]])
+            lo[d, e], hi[d, e] = a, b
+    return lo, hi
+
+
 def _cell_boxes(mesh, cells, spherical, directional=False):
     """Distinct cells, the slot of each point's cell, their bounding-box
     centres (dim, nc) and reach (half diagonal or half width; with
@@ -464,8 +482,8 @@ def _cell_boxes(mesh, cells, spherical, directional=False):
     present[cells - lo] = True
     ucells = np.flatnonzero(present) + lo
     cell_slot = (np.cumsum(present) - 1)[cells - lo]
-    pv = mesh.p[:, mesh.t[:, ucells]]  # (dim, nv, nc)
-    lo, hi = pv.min(axis=1), pv.max(axis=1)
+    lo, hi = _bounding_boxes(np.ascontiguousarray(mesh.p, dtype=np.float64),
+                             np.ascontiguousarray(mesh.t[:, ucells], dtype=np.int64))
     centre = 0.5 * (lo + hi)
     half = (0.5 * (hi - lo)).T  # (nc, dim)
     if directional:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csr_matrix
 
-from .integration.smoothing import smoothed_cell_layout, smoothed_gradients
+from .integration.smoothing import SmoothedCells, smoothed_gradients
 from .kernels import parse_kernel
 from .layout import merge_by_point
 from .neighbours import (
@@ -209,18 +209,18 @@ class CoupledShapeFunctions:
                                   t.fnod, t.fphi, sm.ptr, sm.idx,
                                   np.ascontiguousarray(sm.nw), vol, z.mesh.nvertices)
 
-    def smoothed_layout(self, x, cells, local, sm, vol, nq):
-        """:meth:`smoothed` for points ``nq`` per cell, cell by cell, written
-        straight into the cells' layout (:func:`~.integration.smoothing.
-        smoothed_cell_layout`: the same numbers, without the table by point):
-        ``loc_nodes, V, G, counts``."""
+    def smoothed_cells(self, x, cells, local, sm, vol, nq):
+        """:meth:`smoothed` for points ``nq`` per cell, cell by cell, planned as
+        the cells' layout (:class:`~.integration.smoothing.SmoothedCells`: the
+        numbers of :func:`~.integration.smoothing.smoothed_cell_layout`,
+        without the table by point), to be written where the caller says."""
         z = self.zone
         lb = sm.local if sm.local is not None else z.local_coordinates(sm.xb, sm.cells)
         t = self.checked(np.vstack([x, sm.xb]), np.concatenate([cells, sm.cells]),
                          np.vstack([local, lb]), False)
-        return smoothed_cell_layout(len(x) // nq, nq, t.pptr, t.pnbr, z.particles, t.psi,
-                                    t.fptr, t.fnod, t.fphi, sm.ptr, sm.idx,
-                                    np.ascontiguousarray(sm.nw), vol, z.mesh.nvertices)
+        return SmoothedCells(len(x) // nq, nq, t.pptr, t.pnbr, z.particles, t.psi, t.fptr,
+                             t.fnod, t.fphi, sm.ptr, sm.idx, np.ascontiguousarray(sm.nw),
+                             vol, z.mesh.nvertices)
 
     def matrices(self, x, cells, local, gradient=False):
         """Shape functions at points as CSR matrices over nodes, ``npts x

@@ -19,7 +19,7 @@ Orientation: point arrays are point-major, ``(npoints, dim)`` (``xp``,
 """
 import numpy as np
 
-from .checks import _diameters, inverse_map
+from .checks import diameters, inverse_map
 from .neighbours import nodal_extent, nodal_spacing, scatter_max, scatter_min
 
 BOUNDARY_MODES = ("fe", "interface")
@@ -242,11 +242,6 @@ def normalized_support(order, support):
     return support
 
 
-def _cell_diameters(mesh, cells):
-    """Largest vertex distance of each of the elements ``cells``."""
-    return _diameters(mesh.p[:, mesh.t[:, cells]])
-
-
 def _margin(local, simplex):
     """Smallest reference-coordinate distance of points ``local`` (npts, dim)
     to the element's boundary (negative outside, NaN if unmapped)."""
@@ -295,6 +290,11 @@ def nodal_lengths(mesh, nodes, support_shape="isotropic", edges=None):
 OVERLAP_ROWS = {1: {0: (3.5, 3.5), 1: (3.5, 3.5), 2: (3.9, 3.9)},
                 2: {0: (2.9, 3.4), 1: (2.9, 3.4), 2: (3.4, 3.8)},
                 3: {0: (2.9, 3.4), 1: (2.9, 3.4), 2: (3.4, 3.8)}}
+
+
+#: Particles whose supports :meth:`Zone.overlap` measures, at most: the medians
+#: of an evenly spaced sample (on a 1e6-node grid the full count took 0.5 s).
+OVERLAP_SAMPLE = 20000
 
 
 def support_rows(mesh, nodes, a, edges=None):
@@ -432,13 +432,13 @@ class Zone:
         computed once for the zone's cells, then looked up (other cells of the
         mesh are computed when asked for)."""
         if self._diam is None:
-            self._diam = _cell_diameters(self.mesh, self.tind)
+            self._diam = diameters(self.mesh, self.tind)
         cells = np.asarray(cells, dtype=np.int64)
         pos = self.topology.positions_or_missing(cells)
         out = self._diam[np.maximum(pos, 0)]
         missing = pos < 0
         if missing.any():
-            out[missing] = _cell_diameters(self.mesh, cells[missing])
+            out[missing] = diameters(self.mesh, cells[missing])
         return out
 
     def node_cells(self, nodes):
@@ -551,11 +551,21 @@ class Zone:
     def overlap(self):
         """Medians over the particles of :func:`support_rows`: how many node
         rows a support spans along the node's shortest and longest direction,
-        ``(short, long)`` (zeros without particles)."""
-        if len(self.particles) == 0:
+        ``(short, long)`` (zeros without particles).  Above
+        :data:`OVERLAP_SAMPLE` particles the medians are those of that many,
+        evenly spaced in the particle list (each one's rows exact: the edges
+        at it are all kept)."""
+        n = len(self.particles)
+        if n == 0:
             return 0.0, 0.0
-        short, long = support_rows(self.mesh, self.particles, self.a,
-                                   edges=self.topology.edges)
+        sel = np.arange(n)
+        e = self.topology.edges
+        if n > OVERLAP_SAMPLE:
+            sel = np.unique(np.linspace(0, n - 1, OVERLAP_SAMPLE).astype(np.int64))
+            mark = np.zeros(self.mesh.nvertices, dtype=bool)
+            mark[self.particles[sel]] = True
+            e = e[:, mark[e[0]] | mark[e[1]]]
+        short, long = support_rows(self.mesh, self.particles[sel], self.a[sel], edges=e)
         return float(np.median(short)), float(np.median(long))
 
     def overlap_warning(self, order):

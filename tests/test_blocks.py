@@ -1,5 +1,7 @@
 """Bases built in blocks of cells (skfem_meshfree.blocks): the same shape
 functions as one block, bitwise the same with any number of threads."""
+import warnings
+
 import numpy as np
 import pytest
 import skfem
@@ -141,3 +143,63 @@ def test_unused_layout_rows_are_not_kept(monkeypatch):
     e = np.argmin(lay.counts)
     assert np.all(lay.V[lay.counts[e]:, e] == 0)
     assert np.all(lay.loc_nodes[lay.counts[e]:, e] == lay.loc_nodes[0, e])
+
+
+def test_layout_grows_while_threads_write_it(monkeypatch, caplog):
+    """A grid coarse in x, then 4x finer: the nodes' supports follow their
+    longest edge (the y-spacing), so cells in the fine part see far more
+    nodes than the first block's.  The layout is grown while other threads
+    write blocks into it (:meth:`blocks._Growing.writing`); the result is the
+    same to the bit with 1, 2 and 3 threads, and that of a single block to
+    round-off."""
+    x = np.concatenate([np.linspace(0.0, 0.5, 11), np.linspace(0.5, 1.0, 41)[1:]])
+    m = skfem.MeshQuad.init_tensor(x, np.linspace(0.0, 0.2, 5))
+
+    def basis():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the supports' overlap warning
+            return MeshfreeBasis(m, skfem.ElementQuad1())
+
+    monkeypatch.setattr(blocks, "BLOCK_CELLS", {2: 10 ** 9})
+    one = basis()
+    monkeypatch.setattr(blocks, "BLOCK_CELLS", {2: 12})
+    built = []
+    for threads in (1, 2, 3):
+        monkeypatch.setenv("SKFEM_MESHFREE_THREADS", str(threads))
+        caplog.clear()
+        with caplog.at_level("DEBUG", logger="skfem_meshfree.blocks"):
+            built.append(basis())
+        assert "layout grown" in caplog.text
+    ref = built[0].layout
+    for b in built[1:]:
+        for k in ("loc_nodes", "V", "G", "counts", "x", "dx"):
+            assert np.array_equal(getattr(b.layout, k), getattr(ref, k)), k
+    assert ref.counts.max() > 2 * ref.counts[:12].max() + 8
+    for a, r in zip(shape_matrices(built[0]), shape_matrices(one)):
+        assert abs(a - r).max() <= 1e-13 * abs(r).max()
+
+
+def test_growing_layout_waits_for_writers():
+    """Growing replaces the arrays, so it waits until the blocks being written
+    are done, and keeps what they wrote."""
+    import threading
+    import time
+    g = blocks._Growing(6, 1, 1)
+    entered, done = threading.Event(), []
+
+    def writer():
+        with g.writing(2) as (L, V, G):
+            entered.set()
+            time.sleep(0.2)
+            V[1, :3] = 7.0
+            done.append(time.perf_counter())
+
+    t = threading.Thread(target=writer)
+    t.start()
+    entered.wait()
+    with g.writing(40) as (L, V, G):
+        grown = time.perf_counter()
+        assert g.rows >= 40 and V.shape[0] >= 40
+        assert np.all(V[1, :3] == 7.0) and np.all(V[1, 3:] == 0.0)
+    t.join()
+    assert done and grown >= done[0]

@@ -292,17 +292,16 @@ def test_smoothed_kernels_equal_the_two_pass_sums(kind, support, grows, monkeypa
     where the cells see more than its first guess) is what ``cell_unions`` and
     ``fill_entries`` make of that table, to the last bit."""
     from skfem_meshfree import shape as S
-    from skfem_meshfree.integration.smoothing import smoothed_gradients
+    from skfem_meshfree.integration.smoothing import smoothed_cell_layout, smoothed_gradients
     from skfem_meshfree.layout import cell_unions, fill_entries
     calls = []
-    real = S.smoothed_cell_layout
+    real = S.SmoothedCells
 
     def spy(*args):
-        out = real(*args)
-        calls.append((args, out))
-        return out
+        calls.append(args)
+        return real(*args)
 
-    monkeypatch.setattr(S, "smoothed_cell_layout", spy)
+    monkeypatch.setattr(S, "SmoothedCells", spy)
     m = make_mesh(kind, n={"tri": 6, "hex": 4}[kind] * (2 if grows else 1), jitter=0.2)
     el = skfem.ElementTriP1() if kind == "tri" else skfem.ElementHex1()
     with warnings.catch_warnings():
@@ -310,8 +309,9 @@ def test_smoothed_kernels_equal_the_two_pass_sums(kind, support, grows, monkeypa
         MeshfreeBasis(m, el, elements=np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0],
                       support=support)
     assert calls
-    for args, (loc, V, G, counts) in calls:
+    for args in calls:
         ncells, nq = args[:2]
+        loc, V, G, counts = smoothed_cell_layout(*args)
         table = smoothed_gradients(ncells * nq, *args[2:])
         for a, b in zip(table, _smoothed_gradients_reference(ncells * nq, *args[2:])):
             assert np.array_equal(a, b)

@@ -610,36 +610,32 @@ def _add_node(n, slot, un, c):
 
 
 @numba.njit(cache=True, nogil=True)
-def smoothed_cell_layout(ncells, nq, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr,
-                         sidx, snw, vol, nnodes):
-    """:func:`smoothed_gradients` written straight into a cell layout (eq. 15).
-
-    The value points are ``nq`` per cell, cell by cell (``ncells * nq`` of
-    them, then the boundary points, as in :func:`smoothed_gradients`).  Each
-    cell's local functions are the distinct nodes seen by its value points and
-    their boundary points, in ascending order (the slots of
-    :func:`~skfem_meshfree.layout.cell_unions`); each value and gradient is
-    summed in the order :func:`smoothed_gradients` sums it, so the layout is
-    the one :func:`smoothed_gradients`, ``cell_unions`` and ``fill_entries``
-    build, to the last bit, without the table by point in between.
-
-    Returns ``loc_nodes (rows, ncells)``, ``V (rows, ncells, nq)``, ``G
-    (rows, dim, ncells, nq)`` and ``counts (ncells,)``, ``rows`` the largest
-    count; padding is zero.
-    """
+def _smoothed_cell_unions(ncells, nq, pptr, pidx, particles, fptr, fnodes, sptr, sidx,
+                          nnodes):
+    """Pass 1 of :func:`smoothed_cell_layout`: each cell's distinct nodes (over
+    its distinct points, the value points and their boundary points),
+    ascending.  Returns the particles' global nodes ``nod``, the lowest and
+    highest node seen (a slot table over that range is all a block needs, not
+    one over the whole mesh), the unions ``un`` (CSR by cell, ``uptr``) and
+    the counts."""
     npts = ncells * nq
-    dim = snw.shape[1]
     nall = len(pptr) - 1
     nod = np.empty(len(pidx), dtype=np.int64)  # the particles' global nodes
+    lo, hi = nnodes, -1
     for p in range(len(pidx)):
-        nod[p] = particles[pidx[p]]
-    slot = np.full(nnodes, -1, dtype=np.int64)
+        v = particles[pidx[p]]
+        nod[p] = v
+        lo, hi = min(lo, v), max(hi, v)
+    for p in range(len(fnodes)):
+        lo, hi = min(lo, fnodes[p]), max(hi, fnodes[p])
+    if hi < lo:
+        lo = hi = 0
+    slot = np.full(hi - lo + 1, -1, dtype=np.int64)
     seen = np.full(nall, -1, dtype=np.int64)  # boundary point visited by cell e
     counts = np.zeros(ncells, dtype=np.int64)
     uptr = np.zeros(ncells + 1, dtype=np.int64)
     cap = 48 * ncells + 64  # grown by doubling where the cells see more
     un = np.empty(cap, dtype=np.int64)
-    # pass 1: each cell's distinct nodes (over its distinct points), ascending
     for e in range(ncells):
         base = uptr[e]
         c = base
@@ -655,40 +651,149 @@ def smoothed_cell_layout(ncells, nq, pptr, pidx, particles, pval, fptr, fnodes, 
                     u2[:c] = un[:c]
                     un = u2
                 for p in range(pptr[r], pptr[r + 1]):
-                    c = _add_node(nod[p], slot, un, c)
+                    c = _add_node(nod[p] - lo, slot, un, c)
                 for p in range(fptr[r], fptr[r + 1]):
-                    c = _add_node(fnodes[p], slot, un, c)
+                    c = _add_node(fnodes[p] - lo, slot, un, c)
         un[base:c].sort()
         for i in range(base, c):
             slot[un[i]] = -1
+            un[i] += lo
         counts[e] = c - base
         uptr[e + 1] = c
-    rows = max(1, counts.max()) if ncells else 1
-    loc = np.zeros((rows, ncells), dtype=np.int64)
-    V = np.zeros((rows, ncells, nq))
-    G = np.zeros((rows, dim, ncells, nq))
-    # pass 2: the sums of smoothed_gradients, into the cell's slots
+    return nod, lo, hi, un, uptr, counts
+
+
+@numba.njit(cache=True, nogil=True)
+def _smoothed_cell_fill(ncells, nq, pptr, nod, lo, hi, un, uptr, counts, pval, fptr, fnodes,
+                        fval, sptr, sidx, snw, vol, loc, V, G):
+    """Pass 2 of :func:`smoothed_cell_layout`: the sums of
+    :func:`smoothed_gradients`, in its order, into each cell's slots of
+    ``loc (>= rows, ncells)``, ``V (>= rows, ncells, nq)``, ``G (>= rows,
+    dim, ncells, nq)``, which may be views of a larger layout (rows past a
+    cell's count are left untouched).  A cell's sums go to small buffers
+    first and are written once (the layout's rows lie a power of two apart, the
+    same cache sets), and the directions are written out for 1-3 (a loop
+    over ``dim`` inside the innermost one ran 2.7x slower)."""
+    npts = ncells * nq
+    dim = snw.shape[1]
+    rows = 1
     for e in range(ncells):
+        rows = max(rows, counts[e])
+    slot = np.full(hi - lo + 1, -1, dtype=np.int64)
+    av = np.zeros((rows, nq))
+    ag = np.zeros((rows, dim, nq))
+    for e in range(ncells):
+        c = counts[e]
         for i in range(uptr[e], uptr[e + 1]):
-            slot[un[i]] = i - uptr[e]
-            loc[i - uptr[e], e] = un[i]
+            slot[un[i] - lo] = i - uptr[e]
         for q in range(nq):
             g = e * nq + q
             for p in range(pptr[g], pptr[g + 1]):
-                V[slot[nod[p]], e, q] += pval[p]
+                av[slot[nod[p] - lo], q] += pval[p]
             for p in range(fptr[g], fptr[g + 1]):
-                V[slot[fnodes[p]], e, q] += fval[p]
+                av[slot[fnodes[p] - lo], q] += fval[p]
             inv = 1.0 / vol[g]
             for s in range(sptr[g], sptr[g + 1]):
                 r = npts + sidx[s]
-                for p in range(pptr[r], pptr[r + 1]):
-                    k = slot[nod[p]]
-                    for d in range(dim):
-                        G[k, d, e, q] += pval[p] * snw[s, d] * inv
-                for p in range(fptr[r], fptr[r + 1]):
-                    k = slot[fnodes[p]]
-                    for d in range(dim):
-                        G[k, d, e, q] += fval[p] * snw[s, d] * inv
+                if dim == 2:
+                    n0, n1 = snw[s, 0], snw[s, 1]
+                    for p in range(pptr[r], pptr[r + 1]):
+                        k = slot[nod[p] - lo]
+                        ag[k, 0, q] += pval[p] * n0 * inv
+                        ag[k, 1, q] += pval[p] * n1 * inv
+                    for p in range(fptr[r], fptr[r + 1]):
+                        k = slot[fnodes[p] - lo]
+                        ag[k, 0, q] += fval[p] * n0 * inv
+                        ag[k, 1, q] += fval[p] * n1 * inv
+                elif dim == 3:
+                    n0, n1, n2 = snw[s, 0], snw[s, 1], snw[s, 2]
+                    for p in range(pptr[r], pptr[r + 1]):
+                        k = slot[nod[p] - lo]
+                        ag[k, 0, q] += pval[p] * n0 * inv
+                        ag[k, 1, q] += pval[p] * n1 * inv
+                        ag[k, 2, q] += pval[p] * n2 * inv
+                    for p in range(fptr[r], fptr[r + 1]):
+                        k = slot[fnodes[p] - lo]
+                        ag[k, 0, q] += fval[p] * n0 * inv
+                        ag[k, 1, q] += fval[p] * n1 * inv
+                        ag[k, 2, q] += fval[p] * n2 * inv
+                else:
+                    for p in range(pptr[r], pptr[r + 1]):
+                        k = slot[nod[p] - lo]
+                        for d in range(dim):
+                            ag[k, d, q] += pval[p] * snw[s, d] * inv
+                    for p in range(fptr[r], fptr[r + 1]):
+                        k = slot[fnodes[p] - lo]
+                        for d in range(dim):
+                            ag[k, d, q] += fval[p] * snw[s, d] * inv
+        for k in range(c):
+            loc[k, e] = un[uptr[e] + k]
+            for q in range(nq):
+                V[k, e, q] = av[k, q]
+                av[k, q] = 0.0
+            for d in range(dim):
+                for q in range(nq):
+                    G[k, d, e, q] = ag[k, d, q]
+                    ag[k, d, q] = 0.0
         for i in range(uptr[e], uptr[e + 1]):
-            slot[un[i]] = -1
-    return loc, V, G, counts
+            slot[un[i] - lo] = -1
+
+
+class SmoothedCells:
+    """The cells' layout from smoothed shape functions, planned (each cell's
+    local functions known) and written on demand (:meth:`fill`): the two
+    passes of :func:`smoothed_cell_layout`, so that a block can be written
+    straight into a larger layout once its row count is known.
+
+    Attributes
+    ----------
+    counts : ndarray, (ncells,)
+        Local functions of each cell.
+    rows : int
+        The largest count (at least 1).
+    """
+
+    def __init__(self, ncells, nq, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr,
+                 sidx, snw, vol, nnodes):
+        self.ncells, self.nq = int(ncells), int(nq)
+        self._nod, self._lo, self._hi, self._un, self._uptr, self.counts = \
+            _smoothed_cell_unions(ncells, nq, pptr, pidx, particles, fptr, fnodes, sptr,
+                                  sidx, nnodes)
+        self.rows = max(1, int(self.counts.max(initial=0)))
+        self._rest = (pptr, pval, fptr, fnodes, fval, sptr, sidx, snw, vol)
+
+    def fill(self, loc, V, G):
+        """Write the cells into ``loc (>= rows, ncells)``, ``V (>= rows, ncells,
+        nq)``, ``G (>= rows, dim, ncells, nq)`` (views of a larger layout
+        allowed; rows past a cell's count are left as they are)."""
+        pptr, pval, fptr, fnodes, fval, sptr, sidx, snw, vol = self._rest
+        _smoothed_cell_fill(self.ncells, self.nq, pptr, self._nod, self._lo, self._hi,
+                            self._un, self._uptr, self.counts, pval, fptr, fnodes, fval,
+                            sptr, sidx, snw, vol, loc, V, G)
+
+
+def smoothed_cell_layout(ncells, nq, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr,
+                         sidx, snw, vol, nnodes):
+    """:func:`smoothed_gradients` written straight into a cell layout (eq. 15).
+
+    The value points are ``nq`` per cell, cell by cell (``ncells * nq`` of
+    them, then the boundary points, as in :func:`smoothed_gradients`).  Each
+    cell's local functions are the distinct nodes seen by its value points and
+    their boundary points, in ascending order (the slots of
+    :func:`~skfem_meshfree.layout.cell_unions`); each value and gradient is
+    summed in the order :func:`smoothed_gradients` sums it, so the layout is
+    the one :func:`smoothed_gradients`, ``cell_unions`` and ``fill_entries``
+    build, to the last bit, without the table by point in between.
+
+    Returns ``loc_nodes (rows, ncells)``, ``V (rows, ncells, nq)``, ``G
+    (rows, dim, ncells, nq)`` and ``counts (ncells,)``, ``rows`` the largest
+    count; padding is zero.  :class:`SmoothedCells` is the same in two steps.
+    """
+    plan = SmoothedCells(ncells, nq, pptr, pidx, particles, pval, fptr, fnodes, fval, sptr,
+                         sidx, snw, vol, nnodes)
+    dim = snw.shape[1]
+    loc = np.zeros((plan.rows, ncells), dtype=np.int64)
+    V = np.zeros((plan.rows, ncells, nq))
+    G = np.zeros((plan.rows, dim, ncells, nq))
+    plan.fill(loc, V, G)
+    return loc, V, G, plan.counts
