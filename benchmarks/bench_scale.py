@@ -15,6 +15,8 @@ bases on n^3 nodes against scikit-fem's Q1 hexahedral basis.
     python benchmarks/bench_scale.py --sizes 1e4 4e4 1.6e5 1e6 --hex 30 60
     python benchmarks/bench_scale.py --threads 1           # the single-core figures
     python benchmarks/bench_scale.py --code /tmp/old       # "before": an older checkout
+    python benchmarks/bench_scale.py --sizes 1e6 --models fe mf10 --repeat 3 --no-direct
+                                                           # min of 3, interleaved
 
 Prints a table and fitted exponents (time ~ N^p over the sizes), and writes
 ``benchmarks/results/scale.json``.  The 1e6 row takes about 2 minutes per model
@@ -186,6 +188,22 @@ def _run_row(args, env):
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+#: Timings of a row that --repeat takes the minimum of, each on its own.
+TIMES = ("basis_s", "asm_s", "direct_s", "amg_s")
+
+
+def min_of(reps):
+    """One row from repeated runs: each timing's minimum over them (the issue's
+    "min of 3"), the rest from the first, the runs' timings kept as lists."""
+    r = dict(reps[0])
+    for k in TIMES:
+        if k in r:
+            r[k] = min(q[k] for q in reps)
+            if len(reps) > 1:
+                r[k + "_runs"] = [q[k] for q in reps]
+    return r
+
+
 def fit_exponent(n, t):
     """p of t ~ N^p (least squares in log-log), or None with fewer than 2 sizes."""
     if len(n) < 2:
@@ -206,6 +224,9 @@ def main():
                     help="largest meshfree system solved directly (FE: always)")
     ap.add_argument("--no-direct", action="store_true",
                     help="no direct solves at all (FE's takes 30 s at 1e6 here)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each 2D row this many times (interleaved across the models, "
+                         "each in its own process) and report each timing's minimum")
     ap.add_argument("--out", default=str(HERE / "results" / "scale.json"))
     ap.add_argument("--code", default=None,
                     help="run the rows on another checkout of the package (its root), "
@@ -228,13 +249,19 @@ def main():
         env["PYTHONPATH"] = str(Path(a.code).resolve())
     if a.threads:
         env["SKFEM_MESHFREE_THREADS"] = env["NUMBA_NUM_THREADS"] = str(a.threads)
-    rows = []
+    rows, runs = [], []
     print("| nodes | model | basis s | asm s | direct s | AMG-CG s (its) | peak MB during "
           "basis (resident after) | nnz/row | max nodal error |")
     print("|---|---|---|---|---|---|---|---|---|")
     for nodes in a.sizes:
+        reps = {model: [] for model in a.models}
+        for _ in range(a.repeat):  # interleaved: fe, mf10, mf, fe, mf10, mf, ...
+            for model in a.models:
+                r = _run_row(["2d", model, nodes, -1 if a.no_direct else a.direct_max], env)
+                reps[model].append(r)
+                runs.append(r)
         for model in a.models:
-            r = _run_row(["2d", model, nodes, -1 if a.no_direct else a.direct_max], env)
+            r = min_of(reps[model])
             rows.append(r)
             d = f"{r['direct_s']:.2f}" if "direct_s" in r else "-"
             print(f"| {r['nodes']:.3g} | {model} | {r['basis_s']:.2f} | {r['asm_s']:.2f} | "
@@ -274,7 +301,7 @@ def main():
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     with open(a.out, "w") as f:
         json.dump(dict(rows=rows, fits=fits, hex=hexrows, threads=a.threads,
-                       cores=os.cpu_count()), f, indent=1)
+                       cores=os.cpu_count(), repeat=a.repeat, runs=runs), f, indent=1)
     print(f"wrote {a.out}")
 
 

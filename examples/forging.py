@@ -69,6 +69,8 @@ RAMP = 0.05  # in of stroke over which the punch reaches its speed
 DT_MIN = 0.01
 #: Samples of the energies and contact force every this many steps.
 RECORD_EVERY = 20
+#: The full stroke (in): the figures "to the full stroke" of a run driven on.
+FULL_STROKE = 0.8
 
 
 def punch_motion(speed):
@@ -145,15 +147,21 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
     s = H + R - r.tool_position["punch"][:, 1]  # stroke
     force = 2 * np.abs(r.contact_force["punch"][:, 1])  # full width, lbf per inch depth
     after = s > RAMP
-    ke_ie = (r.energy["kinetic"][after] / np.maximum(r.energy["internal"][after], 1e-300))
+    full = s <= FULL_STROKE + 1e-9
+    ke_ie = r.energy["kinetic"] / np.maximum(r.energy["internal"], 1e-300)
+    pen = r.contact_penetration_history["punch"]
     return {
         "model": name, "mesh": f"{n} x {3 * n // 4}", "speed in/s": speed,
         "reached stroke in": float(s[-1]), "failure": failure,
         "steps": int(r.steps), "wall s": wall, "steps per s": r.steps / wall,
         "contact share of step time": ct.seconds / wall,
         "max energy balance error": float(r.energy["balance"][5:].max()),
-        "max KE/IE after the ramp": float(ke_ie.max()) if after.any() else None,
+        "max KE/IE after the ramp": float(ke_ie[after].max()) if after.any() else None,
+        f"max KE/IE after the ramp, to {FULL_STROKE} in": (
+            float(ke_ie[after & full].max()) if (after & full).any() else None),
         "max penetration / h": float(r.contact_penetration["punch"]),
+        f"max penetration / h sampled, to {FULL_STROKE} in": float(pen[full].max()),
+        "stroke of the max sampled penetration in": float(s[np.argmax(pen)]),
         "max effective plastic strain": float(max(p.max() for p in r.plastic_strain)),
         "stable dt first, last (s)": [float(r.stable_dt[0][2]), float(r.stable_dt[-1][2])],
         "xdmf": str(xdmf),
@@ -162,8 +170,10 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
 
 def contact_table(run_data, every=0.05):
     """Force, contact half-width and mean pressure / k at every ``every`` in,
-    from the XDMF frames (nodes of the top face inside the punch)."""
+    from the XDMF frames (nodes of the top face inside the punch), with the
+    nodes in contact, the penetration over h and KE/IE at the nearest sample."""
     s_all, force, r, m, bases, model, punch = run_data
+    ke_ie = r.energy["kinetic"] / np.maximum(r.energy["internal"], 1e-300)
     rows = []
     with meshio.xdmf.TimeSeriesReader(r.output) as rd:
         rd.read_points_cells()
@@ -176,8 +186,12 @@ def contact_table(run_data, every=0.05):
         inside = np.linalg.norm(x - centre, axis=1) < R * (1 + 1e-3)
         width = float(x[inside, 0].max()) if inside.any() else 0.0
         F = float(np.interp(t, r.time, force))
+        k = min(int(np.searchsorted(r.time, t)), len(r.time) - 1)
         rows.append({"stroke in": stroke, "force lbf/in": F, "contact half-width in": width,
-                     "mean pressure / k": F / (2 * width) / K if width > 0 else None})
+                     "mean pressure / k": F / (2 * width) / K if width > 0 else None,
+                     "nodes in contact": int(r.contact_nodes["punch"][k]),
+                     "penetration / h": float(r.contact_penetration_history["punch"][k]),
+                     "KE/IE": float(ke_ie[k])})
     # one row per `every` in of stroke
     picked, nxt = [], every
     for row in rows:
@@ -304,6 +318,16 @@ def compare_meshes(coarse, fine, s_min=0.1):
     return out
 
 
+def nodes_in_contact(run_data, every):
+    """``[stroke, nodes touching the punch]`` at the first sample past every
+    ``every`` in of stroke: the steps of the force curve (each node that comes
+    into contact, or leaves it, changes the force by a node's share)."""
+    s_all, r = run_data[0], run_data[2]
+    grid = np.arange(0.0, s_all[-1], every)
+    k = np.minimum(np.searchsorted(s_all, grid), len(s_all) - 1)
+    return [[float(g), int(c)] for g, c in zip(grid, r.contact_nodes["punch"][k])]
+
+
 def steps_to(run_data, stroke):
     """Steps a run took to reach ``stroke`` (from its samples, every
     RECORD_EVERY steps)."""
@@ -328,6 +352,7 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
         fine = np.arange(0.0, data[0][-1] - MEAN_WINDOW / 2, MEAN_STEP)
         summary[f"{key} force-stroke, running mean over {MEAN_WINDOW} in"] = [
             [float(g), float(f)] for g, f in zip(fine, running_mean(data, fine, MEAN_WINDOW))]
+        summary[f"{key} nodes in contact"] = nodes_in_contact(data, MEAN_STEP)
     # the force comparison: up to the full stroke, or FE's failure before it
     s_fail = min(fe[0]["reached stroke in"], co[0]["reached stroke in"], stroke)
     if s_fail > 0.1 + 0.02:
@@ -347,6 +372,7 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     summary["steps to the common stroke, fe / coupled"] = [steps_to(fe[1], s_fail),
                                                             steps_to(co[1], s_fail)]
     summary["coupled contact table"] = contact_table(co[1])
+    summary["fe contact table"] = contact_table(fe[1])
     for sp in speeds[1:]:
         other = run(n, True, stroke, sp, out, progress)
         top = min(other[0]["reached stroke in"], co[0]["reached stroke in"])
@@ -362,7 +388,8 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     if plot:
         figures(fe, co, out)
     for k, v in summary.items():
-        if k not in ("assumptions", "coupled contact table") and "force-stroke" not in k:
+        if k not in ("assumptions", "coupled contact table", "fe contact table") and \
+                "force-stroke" not in k and "nodes in contact" not in k:
             print(k, ":", v)
     (out / f"forging{'' if n == 40 else f'_{n}'}.json").write_text(json.dumps(summary, indent=1))
     return summary, fe, co

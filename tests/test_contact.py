@@ -64,10 +64,20 @@ def upsetting(mu, model="fe", nx=8, ny=4, W=2.0, H=1.0, strain=0.05, T=20.0,
 def test_frictionless_upsetting_platen_pressure(model, method):
     """Frictionless plane-strain upsetting: platen pressure 2k = 1.1547 sigma_y
     within 1% (measured 1.0004-1.0006), penetration below 1% of h (the
-    kinematic platen: none), quasi-static."""
+    kinematic platen: none), quasi-static.  The per-sample records: all 9
+    top nodes touch the platen at the end (the penalty platen: none at the
+    start; the kinematic one holds them from the first step, as it starts on
+    the face and moves down), and the largest sampled penetration is at most
+    the run's largest."""
     p, _, r = upsetting(0.0, model, method=method)
     assert abs(p - 1) < 0.01
     assert r.contact_penetration["platen"] < (0.01 if method == "penalty" else 1e-12)
+    nodes, pen = r.contact_nodes["platen"], r.contact_penetration_history["platen"]
+    assert nodes.shape == pen.shape == r.time.shape
+    assert nodes[0] == (0 if method == "penalty" else 9) and nodes[-1] == nodes.max() == 9
+    assert pen.max() <= r.contact_penetration["platen"] and pen[0] == 0.0
+    if method == "penalty":
+        assert pen[-1] > 0.1 * r.contact_penetration["platen"]
     assert r.energy["kinetic"][-1] < 1e-3 * r.energy["internal"][-1]
     assert r.energy["balance"][5:].max() < 1e-3
 

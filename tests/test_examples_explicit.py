@@ -59,11 +59,18 @@ def test_forging_quick(tmp_path):
         assert run["max penetration / h"] < 0.01
         assert run["max KE/IE after the ramp"] < 0.01
         assert run["max effective plastic strain"] > 0.05
+        assert run["max penetration / h sampled, to 0.8 in"] <= run["max penetration / h"]
+        assert run["max KE/IE after the ramp, to 0.8 in"] == run["max KE/IE after the ramp"]
     s_fe, f_fe = fe[1][0], fe[1][1]
     s_co, f_co = co[1][0], co[1][1]
     assert abs(f_co[-1] / np.interp(s_co[-1], s_fe, f_fe) - 1) < 0.05
-    rows = summary["coupled contact table"]
-    assert len(rows) >= 1 and 1.0 < rows[-1]["mean pressure / k"] < 6.0
+    for key in ("coupled", "fe"):
+        rows = summary[f"{key} contact table"]
+        assert len(rows) >= 1 and 1.0 < rows[-1]["mean pressure / k"] < 6.0
+        assert rows[-1]["nodes in contact"] >= 2 and 0 < rows[-1]["penetration / h"] < 0.01
+        counts = np.array(summary[f"{key} nodes in contact"])
+        assert np.allclose(np.diff(counts[:, 0]), fg.MEAN_STEP) and counts[0, 1] == 0
+        assert counts[-1, 1] >= rows[-1]["nodes in contact"] - 1
     for name in ("forging_meshes.png", "forging_plastic_strain.png", "forging_progress.png",
                  "forging_force.png", "forging.json", "forging_coupled.xdmf"):
         assert (tmp_path / name).exists()

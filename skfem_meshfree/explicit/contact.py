@@ -286,6 +286,8 @@ class Contact:
         self.tool_prev = tool.offset.copy()
         self.force_on_tool = np.zeros(dim)
         self.max_penetration = 0.0  # over h
+        self.penetration = 0.0  # over h, the largest at the last step
+        self.touching = 0  # nodes in contact at the last step
         self.seconds = 0.0  # wall time spent in add_force
 
     def add_force(self, model, t, dt, f):
@@ -298,10 +300,8 @@ class Contact:
         g, n = self.tool.gap(x)
         pen = np.maximum(-g, 0.0)
         on = pen > 0
+        self._gauge(pen, on)
         if self.method == "constraint":  # the force comes in add_constraint
-            if on.any():
-                self.max_penetration = max(self.max_penetration,
-                                           float((pen / self.h).max()))
             self.force_on_tool = np.zeros(len(self.tool.offset))
             self.seconds += _time.perf_counter() - t0
             return
@@ -325,9 +325,14 @@ class Contact:
         fc = fn + ft
         f[self.nodes] += fc
         self.force_on_tool = -fc.sum(axis=0)
-        if on.any():
-            self.max_penetration = max(self.max_penetration, float((pen / self.h).max()))
         self.seconds += _time.perf_counter() - t0
+
+    def _gauge(self, pen, on):
+        """The penetration (over h) and the nodes in contact at this step, and
+        the largest penetration so far."""
+        self.touching = int(on.sum())
+        self.penetration = float((pen / self.h).max()) if self.touching else 0.0
+        self.max_penetration = max(self.max_penetration, self.penetration)
 
     def add_constraint(self, model, t, vh, a, hh, dt, f, inv_m):
         """Kinematic contact (``method="constraint"``, module doc): the force
@@ -345,6 +350,7 @@ class Contact:
         # the tool at t + dt: it translates, so shift the points back instead
         g, n = self.tool.gap(x + dt * v_trial - dt * vt)
         on = g < 0
+        self.touching = int(on.sum())  # the nodes the correction holds on the tool
         fc = np.zeros_like(x)
         if on.any():
             im = inv_m[nodes[on]]  # (non, dim): 1/m on free DOFs, 0 on fixed

@@ -121,6 +121,11 @@ class Result:
     contact_penetration : dict of float
         Per contact: the largest penetration over the run, in units of the
         node's element size h.
+    contact_penetration_history, contact_nodes : dict of ndarray, (nsamples,)
+        Per contact, at each sample: the largest penetration over h, and how
+        many of the contact's nodes touch the tool (penalty: those that
+        penetrate it; ``method="constraint"``: those that the step's correction
+        holds on it).
     """
 
     time: np.ndarray
@@ -140,6 +145,8 @@ class Result:
     contact_force: dict = field(default_factory=dict)
     tool_position: dict = field(default_factory=dict)
     contact_penetration: dict = field(default_factory=dict)
+    contact_penetration_history: dict = field(default_factory=dict)
+    contact_nodes: dict = field(default_factory=dict)
 
 
 def smooth_ramp(duration, value=1.0):
@@ -711,6 +718,8 @@ class Model:
         frc = {k: [] for k in rec}
         cforce = {ct.name: [] for ct in self.contacts}
         cpos = {ct.name: [] for ct in self.contacts}
+        cpen = {ct.name: [] for ct in self.contacts}
+        cnod = {ct.name: [] for ct in self.contacts}
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -738,6 +747,8 @@ class Model:
             for ct in self.contacts:
                 cforce[ct.name].append(ct.force_on_tool.copy())
                 cpos[ct.name].append(ct.tool.position(self.t))
+                cpen[ct.name].append(ct.penetration)
+                cnod[ct.name].append(ct.touching)
             return bal, scale
 
         def frame():
@@ -763,7 +774,9 @@ class Model:
                 output=None if output is None else str(output),
                 contact_force={k: np.array(v) for k, v in cforce.items()},
                 tool_position={k: np.array(v) for k, v in cpos.items()},
-                contact_penetration={ct.name: ct.max_penetration for ct in self.contacts})
+                contact_penetration={ct.name: ct.max_penetration for ct in self.contacts},
+                contact_penetration_history={k: np.array(v) for k, v in cpen.items()},
+                contact_nodes={k: np.array(v, dtype=np.int64) for k, v in cnod.items()})
 
         vfull = self.vel.copy()
         emax = 0.0
