@@ -233,6 +233,8 @@ def main():
                          "e.g. a git worktree of an older commit, for before/after")
     ap.add_argument("--row", nargs="*", help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.repeat < 1:
+        ap.error(f"--repeat {a.repeat}: use 1 or more")
     if a.row:
         kind = a.row[0]
         if kind == "2d":

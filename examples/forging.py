@@ -171,7 +171,8 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
 def contact_table(run_data, every=0.05):
     """Force, contact half-width and mean pressure / k at every ``every`` in,
     from the XDMF frames (nodes of the top face inside the punch), with the
-    nodes in contact, the penetration over h and KE/IE at the nearest sample."""
+    nodes in contact, the penetration over h and KE/IE at the first sample at
+    or after the frame (frames are written at sample steps)."""
     s_all, force, r, m, bases, model, punch = run_data
     ke_ie = r.energy["kinetic"] / np.maximum(r.energy["internal"], 1e-300)
     rows = []

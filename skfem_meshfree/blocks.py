@@ -19,8 +19,10 @@ where FE functions are present there (``boundary="fe"`` cells at the zone's
 boundary) their values can differ in the last bit (tested to 1e-13).
 
 The layout arrays are allocated for more local functions than the first
-block needs, zero-filled lazily by the operating system: rows no cell uses
-are never written and so take no memory; a block that needs more grows them.
+block written needs (with several threads, whichever finishes first),
+zero-filled lazily by the operating system: rows no cell uses are never
+written and so take no memory; a block that needs more grows them, once no
+other block is being written.
 
 Orientation: as :mod:`skfem_meshfree.layout` (scikit-fem's, cell-major).
 """
@@ -82,15 +84,14 @@ class _Growing:
         rows = max(rows, (3 * self.rows) // 2) if self.rows else max(2 * rows, rows + 8)
         if self.rows:
             logger.debug("layout grown from %d to %d local functions", self.rows, rows)
-        old, used = (self.loc_nodes, self.V, self.G), self.rows
         # np.zeros gets zeroed pages from the OS lazily: unused rows cost nothing
-        self.loc_nodes = np.zeros((rows, self.ncells), dtype=np.int64)
-        self.V = np.zeros((rows, self.ncells, self.nq))
-        self.G = np.zeros((rows, self.dim, self.ncells, self.nq))
-        if used:
-            self.loc_nodes[:used] = old[0][:used]
-            self.V[:used] = old[1][:used]
-            self.G[:used] = old[2][:used]
+        new = (np.zeros((rows, self.ncells), dtype=np.int64),
+               np.zeros((rows, self.ncells, self.nq)),
+               np.zeros((rows, self.dim, self.ncells, self.nq)))
+        if self.rows:
+            for a, b in zip(new, (self.loc_nodes, self.V, self.G)):
+                a[:self.rows] = b[:self.rows]
+        self.loc_nodes, self.V, self.G = new
         self.rows = rows
 
     @contextmanager

@@ -177,7 +177,7 @@ def _indices(arr, ne, what, empty_ok):
 @numba.njit(cache=True, nogil=True)
 def _vertex_distances(p, t):
     """Largest vertex distance of each cell ``t`` (nv, ne) of the points ``p``
-    (dim, n)."""
+    (dim, n); NaN where a vertex has a NaN coordinate."""
     dim = p.shape[0]
     nv, ne = t.shape
     d = np.zeros(ne)
@@ -187,7 +187,9 @@ def _vertex_distances(p, t):
                 r = 0.0
                 for k in range(dim):
                     r += (p[k, t[i, e]] - p[k, t[j, e]]) ** 2
-                d[e] = max(d[e], np.sqrt(r))
+                r = np.sqrt(r)
+                if r > d[e] or np.isnan(r):  # NaN propagates, as np.maximum
+                    d[e] = r
     return d
 
 

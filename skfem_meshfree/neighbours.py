@@ -435,7 +435,7 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     ap = _radii(ap, npart, x.shape[1])
     ucells, cell_slot, centre, reach = _cell_boxes(mesh, cells, spherical, ap.ndim == 2)
     ncand, npairs, nbytes = _estimate(npts, cell_slot, centre, reach, xp, ap, spherical,
-                                      sample=64)
+                                      sample=256)
     limit = memory_limit()
     if nbytes > limit:
         raise SupportTooLargeError(
@@ -454,7 +454,7 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
 @numba.njit(cache=True, nogil=True)
 def _bounding_boxes(p, t):
     """Lowest and highest vertex coordinates ``(dim, ne)`` of the cells ``t``
-    (nv, ne) of the points ``p`` (dim, n)."""
+    (nv, ne) of the points ``p`` (dim, n); NaN where a vertex has one."""
     dim = p.shape[0]
     nv, ne = t.shape
     lo = np.empty((dim, ne))
@@ -463,8 +463,11 @@ def _bounding_boxes(p, t):
         for d in range(dim):
             a = b = p[d, t[0, e]]
             for v in range(1, nv):
-                a = min(a, p[d, t[v, e]])
-                b = max(b, p[d, t[v, e]])
+                c = p[d, t[v, e]]
+                if c < a or np.isnan(c):  # NaN propagates, as numpy's min and max
+                    a = c
+                if c > b or np.isnan(c):
+                    b = c
             lo[d, e], hi[d, e] = a, b
     return lo, hi
 

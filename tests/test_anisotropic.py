@@ -380,3 +380,25 @@ def test_support_too_large_names_one_that_fits(monkeypatch):
         else:
             raise AssertionError(f"no suggested support builds: {named[shape]}")
     assert named["isotropic"] == named["directional"] and 0.5 < c < 6.0
+
+
+def test_overlap_medians_of_a_sample(monkeypatch):
+    """Above ``OVERLAP_SAMPLE`` particles the overlap is measured on an evenly
+    spaced sample of them, every sampled particle's rows exact (the edges at
+    it are all kept): the medians equal the full count's on a uniform grid and
+    on a jittered, stretched one to a few percent."""
+    from skfem_meshfree import zones
+    for m in (grid(20, 1.0), grid(20, 2.0, jitter=0.3)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SupportOverlapWarning)
+            zone = meshfree(m, skfem.ElementQuad1(), order=1).zone
+        full = zone.overlap()
+        monkeypatch.setattr(zones, "OVERLAP_SAMPLE", 50)
+        short, long = zone.overlap()
+        monkeypatch.setattr(zones, "OVERLAP_SAMPLE", 10 ** 9)
+        assert len(zone.particles) > 5 * 50
+        if m.p[0].max() == 1.0:  # the uniform grid: every particle alike
+            assert (short, long) == full
+        else:
+            assert short == pytest.approx(full[0], rel=0.05)
+            assert long == pytest.approx(full[1], rel=0.05)

@@ -152,7 +152,7 @@ def test_layout_grows_while_threads_write_it(monkeypatch, caplog):
     write blocks into it (:meth:`blocks._Growing.writing`); the result is the
     same to the bit with 1, 2 and 3 threads, and that of a single block to
     round-off."""
-    x = np.concatenate([np.linspace(0.0, 0.5, 11), np.linspace(0.5, 1.0, 41)[1:]])
+    x = np.concatenate([np.linspace(0.0, 1.0, 21), np.linspace(1.0, 1.5, 41)[1:]])
     m = skfem.MeshQuad.init_tensor(x, np.linspace(0.0, 0.2, 5))
 
     def basis():
@@ -174,7 +174,10 @@ def test_layout_grows_while_threads_write_it(monkeypatch, caplog):
     for b in built[1:]:
         for k in ("loc_nodes", "V", "G", "counts", "x", "dx"):
             assert np.array_equal(getattr(b.layout, k), getattr(ref, k)), k
-    assert ref.counts.max() > 2 * ref.counts[:12].max() + 8
+    # the first blocks that 3 threads start together are all coarse: whichever
+    # finishes first sizes the layout for far fewer functions than the fine cells'
+    first = ref.counts[:3 * 12]
+    assert np.all(ref.x[0, :3 * 12] < 0.8) and ref.counts.max() > 2 * first.max() + 8
     for a, r in zip(shape_matrices(built[0]), shape_matrices(one)):
         assert abs(a - r).max() <= 1e-13 * abs(r).max()
 

@@ -67,17 +67,20 @@ def test_frictionless_upsetting_platen_pressure(model, method):
     kinematic platen: none), quasi-static.  The per-sample records: all 9
     top nodes touch the platen at the end (the penalty platen: none at the
     start; the kinematic one holds them from the first step, as it starts on
-    the face and moves down), and the largest sampled penetration is at most
-    the run's largest."""
+    the face and moves down); the penalty platen's sampled penetration at the
+    end is more than half the run's largest (it is pressed in), the kinematic
+    one's is round-off."""
     p, _, r = upsetting(0.0, model, method=method)
     assert abs(p - 1) < 0.01
     assert r.contact_penetration["platen"] < (0.01 if method == "penalty" else 1e-12)
     nodes, pen = r.contact_nodes["platen"], r.contact_penetration_history["platen"]
     assert nodes.shape == pen.shape == r.time.shape
     assert nodes[0] == (0 if method == "penalty" else 9) and nodes[-1] == nodes.max() == 9
-    assert pen.max() <= r.contact_penetration["platen"] and pen[0] == 0.0
-    if method == "penalty":
-        assert pen[-1] > 0.1 * r.contact_penetration["platen"]
+    assert pen[0] == 0.0
+    if method == "penalty":  # the platen pressed in: about as deep as ever at the end
+        assert 0.5 * r.contact_penetration["platen"] < pen[-1] <= r.contact_penetration["platen"]
+    else:
+        assert pen.max() < 1e-12
     assert r.energy["kinetic"][-1] < 1e-3 * r.energy["internal"][-1]
     assert r.energy["balance"][5:].max() < 1e-3
 

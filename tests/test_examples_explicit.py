@@ -47,11 +47,13 @@ def test_readme_explicit_example_runs(tmp_path, monkeypatch):
     assert (tmp_path / "impact.xdmf").exists()
 
 
-def test_forging_quick(tmp_path):
+def test_forging_quick(tmp_path, monkeypatch):
     """examples/forging.py --quick: 40 x 30 to 0.1 in, FE-only and coupled:
     quasi-static (KE/IE < 1% after the ramp), energy balanced (< 2%),
-    penetration < 1% h, the two punch forces close, figures and JSON written."""
+    penetration < 1% h, the two punch forces close, figures and JSON written.
+    (The figures "to the full stroke" are checked with a full stroke of 0.07 in.)"""
     fg = load_example("forging")
+    monkeypatch.setattr(fg, "FULL_STROKE", 0.07)
     summary, fe, co = fg.main(40, 0.1, out=tmp_path, progress=False)
     for run in (summary["fe"], summary["coupled"]):
         assert run["failure"] is None and abs(run["reached stroke in"] - 0.1) < 1e-6
@@ -59,8 +61,9 @@ def test_forging_quick(tmp_path):
         assert run["max penetration / h"] < 0.01
         assert run["max KE/IE after the ramp"] < 0.01
         assert run["max effective plastic strain"] > 0.05
-        assert run["max penetration / h sampled, to 0.8 in"] <= run["max penetration / h"]
-        assert run["max KE/IE after the ramp, to 0.8 in"] == run["max KE/IE after the ramp"]
+        pen = run["max penetration / h sampled, to 0.07 in"]
+        assert 0 < pen <= run["max penetration / h"]
+        assert 0 < run["max KE/IE after the ramp, to 0.07 in"] <= run["max KE/IE after the ramp"]
     s_fe, f_fe = fe[1][0], fe[1][1]
     s_co, f_co = co[1][0], co[1][1]
     assert abs(f_co[-1] / np.interp(s_co[-1], s_fe, f_fe) - 1) < 0.05
@@ -69,8 +72,9 @@ def test_forging_quick(tmp_path):
         assert len(rows) >= 1 and 1.0 < rows[-1]["mean pressure / k"] < 6.0
         assert rows[-1]["nodes in contact"] >= 2 and 0 < rows[-1]["penetration / h"] < 0.01
         counts = np.array(summary[f"{key} nodes in contact"])
-        assert np.allclose(np.diff(counts[:, 0]), fg.MEAN_STEP) and counts[0, 1] == 0
-        assert counts[-1, 1] >= rows[-1]["nodes in contact"] - 1
+        # none at the start; the punch's contact grows with the stroke
+        assert counts[0, 1] == 0 and counts[-1, 1] >= rows[-1]["nodes in contact"] - 1
+        assert counts[-1, 1] > counts[len(counts) // 4, 1] >= 1
     for name in ("forging_meshes.png", "forging_plastic_strain.png", "forging_progress.png",
                  "forging_force.png", "forging.json", "forging_coupled.xdmf"):
         assert (tmp_path / name).exists()

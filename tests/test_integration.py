@@ -288,7 +288,8 @@ def test_smoothed_kernels_equal_the_two_pass_sums(kind, support, grows, monkeypa
     (:func:`smoothed_gradients`, its output grown by doubling where the points
     see more nodes than its first guess) is the two-pass sums' to the last
     bit; the cell layout written straight from the same inputs
-    (:func:`smoothed_cell_layout`, what the blocks use; its union buffer grown
+    (:func:`smoothed_cell_layout`; the blocks write its plan,
+    :class:`SmoothedCells`, into views of the zone's layout; its union buffer grown
     where the cells see more than its first guess) is what ``cell_unions`` and
     ``fill_entries`` make of that table, to the last bit."""
     from skfem_meshfree import shape as S
@@ -325,6 +326,22 @@ def test_smoothed_kernels_equal_the_two_pass_sums(kind, support, grows, monkeypa
         fill_entries(ptr, nodes, val, grad, slot, ncells, nq, loc_ref, V_ref, G_ref)
         assert np.array_equal(loc, loc_ref)
         assert np.array_equal(V, V_ref) and np.array_equal(G, G_ref)
+        # what the blocks do: the plan written into views of a larger layout
+        # (more rows, the block's columns at an offset) writes the same
+        # numbers there and nothing elsewhere
+        plan, rows, o = real(*args), loc.shape[0], 5
+        big = (np.full((rows + 3, ncells + 9), -7, dtype=np.int64),
+               np.full((rows + 3, ncells + 9, nq), -7.0),
+               np.full((rows + 3, G.shape[1], ncells + 9, nq), -7.0))
+        plan.fill(big[0][:, o:o + ncells], big[1][:, o:o + ncells], big[2][:, :, o:o + ncells])
+        written = np.arange(rows)[:, None] < counts[None, :]  # (rows, ncells)
+        for full, ref, axis in zip(big, (loc, V, G), (1, 1, 2)):
+            part, ref = np.moveaxis(full, axis, 1), np.moveaxis(ref, axis, 1)
+            inside = part[:, o:o + ncells]
+            k = written.reshape(written.shape + (1,) * (ref.ndim - 2))
+            assert np.array_equal(np.where(k, inside[:rows], 0), ref)  # ref: zero padding
+            assert np.all(np.where(k, -7, inside[:rows]) == -7) and np.all(inside[rows:] == -7)
+            assert np.all(part[:, :o] == -7) and np.all(part[:, o + ncells:] == -7)
         # the cases that must grow the buffers (the table by point, the cells'
         # unions: more entries than the first guess) and those that need not
         assert (ptr[-1] > 32 * ncells * nq + 64) == grows

@@ -123,9 +123,11 @@ class Result:
         node's element size h.
     contact_penetration_history, contact_nodes : dict of ndarray, (nsamples,)
         Per contact, at each sample: the largest penetration over h, and how
-        many of the contact's nodes touch the tool (penalty: those that
-        penetrate it; ``method="constraint"``: those that the step's correction
-        holds on it).
+        many of the contact's nodes touch the tool.  Penalty: the nodes that
+        penetrate it, and their depth, at the sample's time.
+        ``method="constraint"``: the nodes that the step's correction holds on
+        the tool, and the depth left after the previous step's correction
+        (round-off).
     """
 
     time: np.ndarray
