@@ -64,7 +64,7 @@ class Eq3Terms:
     fptr, fnod : ndarray
         FE nodes of the containing element (global node ids).
     fphi, fdphi : ndarray, (n,), (n, dim)
-        :math:`\Phi_J` and its gradient.
+        :math:`\Phi_J` and its gradient (NaN where solved without gradients).
     resid : ndarray, (npts,)
         Residual of the reproducing conditions.
     rank : ndarray, (npts,)
@@ -119,17 +119,19 @@ class CoupledShapeFunctions:
         except SupportTooLargeError as err:
             raise self._support_too_large(err, x, cells, support) from None
         # the FE nodes of the containing element and their functions (eq. 1)
-        fptr, fnod, fphi, fdphi = self.fe_terms(cells, local)
+        fptr, fnod, fphi, fdphi = self.fe_terms(cells, local, gradient)
         # the particle functions that complete the reproducing conditions (eq. 2, 4)
         psi, dpsi, rank, resid = coupled_shape_functions(
             x, support * z.cell_diameter(cells), pptr, pnbr, z.xp, a, fptr, fnod, z.xf,
             fphi, fdphi, self.order, self.kind, self.spherical, gradient)
         return Eq3Terms(pptr, pnbr, psi, dpsi, fptr, fnod, fphi, fdphi, resid, rank)
 
-    def fe_terms(self, cells, local):
+    def fe_terms(self, cells, local, gradient=True):
         """FE nodes of each point's element and their functions, CSR by point:
         ``ptr, nodes, phi, dphi (n, dim)``.  Evaluated only at points whose
-        element has FE nodes."""
+        element has FE nodes; without ``gradient`` the values alone (from the
+        reference element: the same numbers, without the mapping) and ``dphi``
+        NaN."""
         z = self.zone
         if self._cell_has_fe is None:  # once per zone: blocks call this many times
             self._cell_has_fe = z.is_fe[z.mesh.t].any(axis=0)
@@ -140,7 +142,11 @@ class CoupledShapeFunctions:
                     np.zeros((0, z.dim)))
         cs = cells[some]
         mask = z.is_fe[z.mesh.t[:, cs]].T  # (nsome, nloc)
-        phi, dphi = self._fe_functions(cs, local[some])
+        if gradient:
+            phi, dphi = self._fe_functions(cs, local[some])
+        else:
+            phi = self._fe_values(local[some])
+            dphi = np.full((phi.shape[0], z.dim, phi.shape[1]), np.nan)
         counts = np.zeros(len(cells), dtype=np.int64)
         counts[some] = mask.sum(axis=1)
         np.cumsum(counts, out=fptr[1:])
@@ -160,6 +166,18 @@ class CoupledShapeFunctions:
             phi[k] = f[:, 0]
             dphi[k] = f.grad[:, :, 0]
         return phi, dphi
+
+    def _fe_values(self, local):
+        """Values of the element's nodal functions at local points (npts, dim),
+        ``(nloc, npts)``: the reference functions (for H1 elements the mapped
+        value is the reference one)."""
+        z = self.zone
+        X = np.ascontiguousarray(local.T)
+        nloc = z.mesh.t.shape[0]
+        phi = np.empty((nloc, len(local)))
+        for k in range(nloc):
+            phi[k] = z.elem.lbasis(X, k)[0]
+        return phi
 
     def checked(self, x, cells, local, gradient=True):
         """:meth:`solve` at the zone's support, refusing points where eq. (2)

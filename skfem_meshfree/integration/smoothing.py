@@ -382,47 +382,48 @@ def _subhex_pieces(mesh, tind, faces_of_vertex):
     ne = len(tind)
     ref = mesh.init_refdom().p  # (3, nv)
     nv = t.shape[0]
-    keys, xbs, nws, signs, refs = [], [], [], [], []
+    nf = 6
+    faces = [faces_of_vertex(k) for k in range(nv)]
+    # every face of every piece at once, (vertex k, face j) major, cells minor:
+    # the same numbers, per element, as one face at a time
+    C = np.array([[c(p, t) for c in corners] for fk in faces for _, _, corners in fk])
+    F = len(C)  # nv * nf faces of (4 corners, 3, ne)
+    x, nw = _bilinear_face(C.transpose(1, 2, 0, 3).reshape(4, 3, F * ne))
+    nqb = x.shape[1]
     centre = p[:, t].mean(axis=1)
+    pc = 0.5 * (p[:, t] + centre[:, None])  # (3, nv, ne), inside each piece
+    n0 = nw.sum(axis=1).reshape(nv, nf, ne, 3)
+    mid = C.mean(axis=1).reshape(nv, nf, 3, ne)
+    out = np.einsum("kjdn,kjnd->kjn", mid - pc.transpose(1, 0, 2)[:, None], n0)
+    signs = np.where(out > 0, 1.0, -1.0)  # (nv, nf, ne)
+    K = np.zeros((nv, nf, ne, 6), dtype=np.int64)
+    xr_all = []
     for k in range(nv):
-        v = t[k]
-        pc = 0.5 * (p[:, v] + centre)  # inside the piece
-        for j, (kind, data, corners) in enumerate(faces_of_vertex(k)):
-            C = np.array([c(p, t) for c in corners])  # (4, 3, ne)
+        for j, (kind, data, corners) in enumerate(faces[k]):
             rkey = (type(mesh).__name__, k, j)
             if rkey not in _REFERENCE_FACES:
                 Cr = np.array([c(ref, np.arange(nv)[:, None]) for c in corners])[:, :, 0]
                 _REFERENCE_FACES[rkey] = _bilinear_face(
                     np.broadcast_to(Cr[:, :, None], (4, 3, 1)))[0]
-            xr = _REFERENCE_FACES[rkey]
-            if kind == 0:
-                fnodes = np.sort(t[list(data)], axis=0)
-                pad = np.zeros((4 - len(data), ne), int)
-                key = np.c_[np.zeros(ne, int), fnodes.T, pad.T, v]
-            else:
-                key = np.c_[np.ones(ne, int), tind, np.full(ne, min(k, data)),
-                            np.full(ne, max(k, data)), np.zeros((ne, 2), int)]
-            x, nw = _bilinear_face(C)
-            n0 = nw.sum(axis=1).T
-            out = np.einsum("dn,dn->n", C.mean(axis=0) - pc, n0)
-            keys.append(key)
-            xbs.append(x)
-            nws.append(nw)
-            refs.append(np.broadcast_to(xr, (ne,) + xr.shape[1:]))
-            signs.append(np.where(out > 0, 1.0, -1.0))
-    nf = 6
-    nqb = xbs[0].shape[1]
-    K = np.stack(keys).reshape(nv, nf, ne, 6).transpose(2, 0, 1, 3).reshape(-1, 6)
+            xr_all.append(_REFERENCE_FACES[rkey][0])
+            if kind == 0:  # [0, the face's nodes sorted, zero padding, the vertex]
+                K[k, j, :, 1:1 + len(data)] = np.sort(t[list(data)], axis=0).T
+                K[k, j, :, 5] = t[k]
+            else:  # [1, the element, the two local vertices sharing the face, 0, 0]
+                K[k, j, :, 0] = 1
+                K[k, j, :, 1] = tind
+                K[k, j, :, 2], K[k, j, :, 3] = min(k, data), max(k, data)
+    K = K.transpose(2, 0, 1, 3).reshape(-1, 6)
 
-    def arrange(a):
-        return np.stack(a).reshape(nv, nf, ne, nqb, 3).transpose(2, 0, 1, 3, 4).reshape(
-            -1, nqb, 3)
+    def arrange(a):  # (nv * nf * ne, nqb, 3) -> cell, vertex, face major
+        return a.reshape(nv, nf, ne, nqb, 3).transpose(2, 0, 1, 3, 4).reshape(-1, nqb, 3)
 
-    S = np.stack(signs).reshape(nv, nf, ne).transpose(2, 0, 1).ravel()
+    refs = np.broadcast_to(np.array(xr_all)[:, None], (nv * nf, ne, nqb, 3))
+    S = signs.transpose(2, 0, 1).ravel()
     O = np.repeat(tind, nv * nf)
     first, inv = _unique_rows(K)
     return _finish(np.repeat(tind, nv), np.tile(np.arange(nv), ne), t.T.ravel(), inv, S,
-                   arrange(xbs), arrange(nws), O, first, nf, arrange(refs))
+                   arrange(x), arrange(nw), O, first, nf, arrange(refs.reshape(-1, nqb, 3)))
 
 
 def _mid(a, b):
