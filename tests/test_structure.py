@@ -48,6 +48,34 @@ def test_eq3_terms_reproduce_linear_fields(mf):
     assert np.abs(uh - (1.0 + 2.0 * x[:, 0] - 3.0 * x[:, 1])).max() < 1e-12
 
 
+@pytest.mark.parametrize("kind", ["quad", "tri", "hex", "tet"])
+def test_value_only_solves_take_the_same_fe_values(kind, monkeypatch):
+    """Without gradients the FE functions come from the reference element
+    (no mapping): the FE values, and so the particle functions and residuals
+    of the value-only solve, equal those from the mapped FE functions to the
+    last bit; the FE gradients are NaN, so that nothing can read them as if
+    computed."""
+    m = with_zones(make_mesh(kind, 4, 0.2))
+    el = {"quad": skfem.ElementQuad1(), "tri": skfem.ElementTriP1(),
+          "hex": skfem.ElementHex1(), "tet": skfem.ElementTetP1()}[kind]
+    b = MeshfreeBasis(m, el, elements="mf", order=1)
+    x = m.p[:, m.t[:, b.tind]].mean(axis=1).T
+    x = np.vstack([x, 0.7 * x + 0.3 * m.p[:, m.t[0, b.tind]].T])
+    cells, local = b.zone.locate(x)
+    vals = b.shape.solve(x, cells, local, gradient=False)
+    mapped = b.shape.fe_terms
+
+    def with_gradients(cells, local, gradient=True):
+        return mapped(cells, local, True)
+
+    monkeypatch.setattr(b.shape, "fe_terms", with_gradients)
+    ref = b.shape.solve(x, cells, local, gradient=False)
+    assert len(ref.fnod) > 0
+    for k in ("pptr", "pnbr", "fptr", "fnod", "fphi", "psi", "rank", "resid"):
+        assert np.array_equal(getattr(vals, k), getattr(ref, k)), k
+    assert np.isnan(vals.fdphi).all() and np.isfinite(ref.fdphi).all()
+
+
 def test_facet_basis_is_a_sibling_holding_the_parent_shape_functions(mf):
     fb = MeshfreeFacetBasis(mf)
     assert isinstance(fb, LayoutBasis) and not isinstance(fb, MeshfreeBasis)
