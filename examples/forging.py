@@ -30,7 +30,7 @@ points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
 (fig. 6: the coupled run at several strokes), ``forging_force.png`` (punch
 force against stroke) and ``forging.json`` (the summary).
 
-Run ``python examples/forging.py`` (about 22 minutes here, most of it FE-only
+Run ``python examples/forging.py`` (22-28 minutes here, most of it FE-only
 past 0.8 in; ``--fe-stroke 0.8`` to stop it at the full stroke, ``--n 80`` for
 the 80 x 60 mesh, ``--quick`` for a 40 x 30 run to 0.1 in).  The summary keeps each force-stroke
 curve's running mean over 0.02 in at every 0.0025 in; an 80 x 60 run in a
