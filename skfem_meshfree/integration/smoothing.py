@@ -673,8 +673,9 @@ def _smoothed_cell_fill(ncells, nq, pptr, nod, lo, hi, un, uptr, counts, pval, f
     dim, ncells, nq)``, which may be views of a larger layout (rows past a
     cell's count are left untouched).  A cell's sums go to small buffers
     first and are written once (the layout's rows lie a power of two apart, the
-    same cache sets), and the directions are written out for 1-3 (a loop
-    over ``dim`` inside the innermost one ran 2.7x slower)."""
+    same cache sets), and the directions are written out for 2D and 3D (the
+    two branches differ only in that: a loop over ``dim`` inside the
+    innermost one ran 2.7x slower; 1D takes that loop)."""
     npts = ncells * nq
     dim = snw.shape[1]
     rows = 1
