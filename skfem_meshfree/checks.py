@@ -308,6 +308,23 @@ def check_zone_mesh(mesh, elem, tind, topology=None):
         _check_folds(mesh, topology)
 
 
+def _any_within(x, r):
+    """Whether two of the points ``x (n, dim)`` (finite) lie within ``r`` of
+    each other (Euclidean, distance at most ``r``, as ``cKDTree.query_pairs``),
+    counted in a bucket grid in numba (20x faster than building the tree at
+    1e6 nodes, 0.3 s; the tree then only runs to name the pairs); None where
+    the grid would be crowded (:attr:`~skfem_meshfree.neighbours.BucketGrid.crowded`:
+    nodes clustered in a wide box, e.g. a refined spot) or cannot be built."""
+    from .neighbours import _grid_count, bucket_grid
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if len(x) < 2:
+        return False
+    grid = bucket_grid(x, np.full(len(x), float(r)), np.arange(len(x)))
+    if grid is None or grid.crowded:
+        return None
+    return bool((_grid_count(x, float(r), True, *grid[:6]) > 1).any())
+
+
 def _check_coincident(mesh, nodes, e):
     """No two of the zone's ``nodes`` closer than :data:`COINCIDENT_TOL` times
     the median length of the edges ``e`` (2, n) between them (the zone
@@ -319,7 +336,7 @@ def _check_coincident(mesh, nodes, e):
     e = e[:, inzone[e[0]] & inzone[e[1]]]
     length = np.linalg.norm(mesh.p[:, e[0]] - mesh.p[:, e[1]], axis=0)
     scale = np.median(length) if len(length) else 0.0
-    if scale > 0:
+    if scale > 0 and _any_within(x, COINCIDENT_TOL * scale) is not False:  # find them
         tree = cKDTree(x, balanced_tree=False, compact_nodes=False)  # faster to build
         pairs = tree.query_pairs(COINCIDENT_TOL * scale, output_type="ndarray")
     else:

@@ -39,6 +39,35 @@ from skfem.element import DiscreteField
 from .tables import PointTable
 
 
+@numba.njit(cache=True, inline="always")
+def lower_bound(a, lo, hi, v):
+    """The first index in ``a[lo:hi]`` (ascending) whose entry is not below
+    ``v`` (``hi`` if none), by bisection."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@numba.njit(cache=True, inline="always")
+def sort_run(a, lo, hi):
+    """Sort ``a[lo:hi]`` in place: insertion sort for the short runs of a CSR
+    row (a few dozen entries), quicksort beyond 32."""
+    if hi - lo > 32:
+        a[lo:hi].sort()
+        return
+    for i in range(lo + 1, hi):
+        v = a[i]
+        j = i
+        while j > lo and a[j - 1] > v:
+            a[j] = a[j - 1]
+            j -= 1
+        a[j] = v
+
+
 @numba.njit(cache=True, nogil=True)
 def cell_unions(ptr, nodes, ncells, nq, slot, counts):
     """Local slot of every entry; ``counts[e]`` = functions of cell e.
@@ -67,15 +96,7 @@ def cell_unions(ptr, nodes, ncells, nq, slot, counts):
             n += 1
         counts[e] = n
         for p in range(a, b):
-            lo, hi = 0, n
-            v = nodes[p]
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if u[mid] < v:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            slot[p] = lo
+            slot[p] = lower_bound(u, 0, n, nodes[p])
 
 
 @numba.njit(cache=True, nogil=True)

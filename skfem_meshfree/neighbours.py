@@ -1,15 +1,21 @@
 """Nodal spacings, support radii and the particle neighbour search.
 
 Kernels are Lagrangian: supports and neighbour lists are built once, in the
-reference configuration, with :class:`scipy.spatial.cKDTree`.
+reference configuration: per cell of the mesh in uniform bucket grids
+(:func:`bucket_grid`, numba) for isotropic supports, with
+:class:`scipy.spatial.cKDTree` otherwise (supports per coordinate, crowded
+grids) and for searches per point.
 """
 import os
 import threading
 import weakref
+from typing import NamedTuple
 
 import numba
 import numpy as np
 from scipy.spatial import cKDTree
+
+from .layout import sort_run
 
 #: A particle sees a point if their distance is below ``a_I (1 - EDGE_TOL)``:
 #: points that lie on a support's edge up to round-off (cell edges and nodes of
@@ -168,10 +174,40 @@ def _support_groups(ap, ratio=1.5):
 
 
 #: The groups and trees of the last few particle sets searched (see
-#: :func:`_group_trees`), most recent last.
+#: :func:`_group_trees`), most recent last; the same for the bucket grids
+#: (:func:`_group_grids`).
 _TREES = []
+_GRIDS = []
 _TREES_LOCK = threading.Lock()
 _TREES_KEPT = 4
+
+
+def _cached(store, xp, ap, build):
+    """``build(xp, ap)``, kept in ``store`` for the last ``_TREES_KEPT``
+    particle sets (by identity of ``xp`` and ``ap``, weakly)."""
+    with _TREES_LOCK:
+        store[:] = [e for e in store if e[0]() is not None and e[1]() is not None]
+        for entry in store:
+            if entry[0]() is xp and entry[1]() is ap:
+                return entry[2]
+        built = build(xp, ap)
+        try:
+            store.append((weakref.ref(xp), weakref.ref(ap), built))
+        except TypeError:  # not weakly referable (not an ndarray): not cached
+            return built
+        del store[:-_TREES_KEPT]
+        return built
+
+
+def _build_trees(xp, ap):
+    groups = []
+    for grp in _support_groups(ap):
+        xg, ag = xp[grp], ap[grp]
+        R = ag.max(axis=0) if ap.ndim == 2 else None
+        tree = cKDTree(xg / R) if R is not None else cKDTree(xg)
+        box = ((xg - ag).min(axis=0), (xg + ag).max(axis=0)) if R is not None else None
+        groups.append((grp, R, tree, box))
+    return groups
 
 
 def _group_trees(xp, ap):
@@ -185,30 +221,133 @@ def _group_trees(xp, ap):
     ``_TREES_KEPT`` of them: a basis built in blocks of cells searches the same
     particles once per block (:func:`release_trees` drops them).
     """
-    with _TREES_LOCK:
-        _TREES[:] = [e for e in _TREES if e[0]() is not None and e[1]() is not None]
-        for entry in _TREES:
-            if entry[0]() is xp and entry[1]() is ap:
-                return entry[2]
-        groups = []
-        for grp in _support_groups(ap):
-            xg, ag = xp[grp], ap[grp]
-            R = ag.max(axis=0) if ap.ndim == 2 else None
-            tree = cKDTree(xg / R) if R is not None else cKDTree(xg)
-            box = ((xg - ag).min(axis=0), (xg + ag).max(axis=0)) if R is not None else None
-            groups.append((grp, R, tree, box))
-        try:
-            _TREES.append((weakref.ref(xp), weakref.ref(ap), groups))
-        except TypeError:  # not weakly referable (not an ndarray): not cached
-            return groups
-        del _TREES[:-_TREES_KEPT]
-        return groups
+    return _cached(_TREES, xp, ap, _build_trees)
+
+
+#: Buckets of a group's grid per particle, at most: where a group's particles
+#: are sparse over a wide box, its buckets grow wider than below.
+GRID_BUCKETS_PER_PARTICLE = 4
+#: Width of a grid's buckets, in the group's largest radius (half: on a
+#: uniform 2D grid with ``c = 2`` a block's search took 2.3 ms against 2.8 ms
+#: with buckets as wide as the radius).
+GRID_WIDTH = 0.5
+#: Largest crowding (the mean, over a grid's particles, of the count of their
+#: bucket) of a grid whose buckets had to be widened more than twice beyond
+#: :data:`GRID_WIDTH` (particles clustered in a wide box, e.g. a refined spot:
+#: most of a query's scan would be wasted); such grids are not used, the trees
+#: search instead.  Uniform and graded meshes give 1-5 where widened.
+GRID_CROWDING = 16.0
+
+
+class BucketGrid(NamedTuple):
+    """A uniform grid of buckets over a group of particles (:func:`bucket_grid`).
+    The first six fields are what the numba kernels take, in that order."""
+
+    lo: np.ndarray  #: the grid's origin (dim,)
+    H: float  #: bucket width
+    nb: np.ndarray  #: buckets per coordinate (dim,)
+    stride: np.ndarray  #: bucket strides per coordinate, the first one's 1
+    ptr: np.ndarray  #: CSR pointer of the particles by bucket
+    xs: np.ndarray  #: the particles' coordinates, sorted by bucket, then index (n, dim)
+    a_s: np.ndarray  #: their radii, in that order
+    ids: np.ndarray  #: their indices, in that order
+    amax: float  #: the largest radius
+    crowding: float  #: the mean over particles of their bucket's count
+
+    @property
+    def crowded(self):
+        """Buckets widened more than twice beyond :data:`GRID_WIDTH` times the
+        largest radius, and crowded beyond :data:`GRID_CROWDING`."""
+        return self.H > 2.0 * GRID_WIDTH * self.amax and self.crowding > GRID_CROWDING
+
+
+@numba.njit(cache=True)
+def _counting_sort(key, by_id, nkeys):
+    """The CSR pointer of ``key`` (values below ``nkeys``) and the order of its
+    entries by key, then by ``by_id`` (the entries in ascending id): a stable
+    counting sort, what ``np.lexsort((ids, key))`` gives in O(n)."""
+    ptr = np.zeros(nkeys + 1, dtype=np.int64)
+    for i in range(len(key)):
+        ptr[key[i] + 1] += 1
+    for k in range(nkeys):
+        ptr[k + 1] += ptr[k]
+    fill = ptr[:-1].copy()
+    order = np.empty(len(key), dtype=np.int64)
+    for j in range(len(by_id)):
+        i = by_id[j]
+        order[fill[key[i]]] = i
+        fill[key[i]] += 1
+    return ptr, order
+
+
+#: Most widenings of a grid's buckets before :func:`bucket_grid` gives up.
+_GRID_WIDENINGS = 200
+
+
+def bucket_grid(xg, ag, ids):
+    """A uniform grid of buckets over particles ``xg (n, dim)`` of radii ``ag
+    (n,)`` and indices ``ids``: buckets :data:`GRID_WIDTH` times the largest
+    radius wide (wider where that would give more than
+    :data:`GRID_BUCKETS_PER_PARTICLE` per particle), particles sorted by
+    bucket, then by index.
+
+    Returns a :class:`BucketGrid`, or None where the particles' extent is not
+    finite (coordinates near the float range's ends) or the widening does not
+    settle.
+    """
+    n, dim = xg.shape
+    lo = xg.min(axis=0)
+    ext = xg.max(axis=0) - lo
+    if not np.isfinite(ext).all():
+        return None
+    amax = float(ag.max())
+    # a floor for the width: buckets of zero-extent or zero-radius groups
+    H = max(GRID_WIDTH * amax, float(ext.max()) * 1e-12,
+            1e-300 + 1e-15 * float(np.abs(lo).max(initial=0.0)))
+    limit = GRID_BUCKETS_PER_PARTICLE * n + 64
+    for _ in range(_GRID_WIDENINGS):
+        nb = np.floor(ext / H).astype(np.int64) + 1
+        total = float(np.prod(nb.astype(np.float64)))
+        if total <= limit:
+            break
+        H *= 1.01 * (total / limit) ** (1.0 / dim)
+    else:
+        return None
+    idx = np.minimum(((xg - lo) / H).astype(np.int64), nb - 1)
+    stride = np.cumprod(np.concatenate([[1], nb[:-1]])).astype(np.int64)
+    key = idx @ stride
+    ptr, order = _counting_sort(key, np.argsort(ids, kind="stable"), int(total))
+    count = np.diff(ptr)
+    crowding = float((count * count).sum()) / max(n, 1)
+    return BucketGrid(lo.astype(np.float64), float(H), nb, stride, ptr,
+                      np.ascontiguousarray(xg[order]),
+                      np.ascontiguousarray(ag[order], dtype=np.float64),
+                      ids[order].astype(np.int64), amax, crowding)
+
+
+def _build_grids(xp, ap):
+    if not (np.isfinite(xp).all() and np.isfinite(ap).all()):
+        return None
+    xp = np.asarray(xp, dtype=np.float64)
+    grids = [bucket_grid(xp[g], ap[g], g) for g in _support_groups(ap)]
+    if any(g is None or g.crowded for g in grids):
+        return None
+    return grids
+
+
+def _group_grids(xp, ap):
+    """:func:`bucket_grid` of each group of similar support (isotropic radii),
+    cached as :func:`_group_trees`; None where a coordinate or radius is not
+    finite, or a grid would be crowded (:attr:`BucketGrid.crowded`): the
+    trees' search takes those."""
+    return _cached(_GRIDS, xp, ap, _build_grids)
 
 
 def release_trees(xp=None):
-    """Drop the cached search trees of particles ``xp`` (all if None)."""
+    """Drop the cached search trees and grids of particles ``xp`` (all if None)."""
     with _TREES_LOCK:
-        _TREES[:] = [e for e in _TREES if xp is not None and e[0]() is not xp]
+        for store in (_TREES, _GRIDS):
+            store[:] = [e for e in store if xp is not None and e[0]() is not xp]
 
 
 def _radii(ap, npart, dim):
@@ -294,6 +433,140 @@ def _csr_from_keys(keys, nrows, npart):
     return ptr, part
 
 
+@numba.njit(cache=True, inline="always")
+def _bucket_range(yi, r, lo, H, nb, blo, bhi, cur):
+    """The buckets of a :func:`bucket_grid` that a box of half-width ``r``
+    around ``yi`` meets, per coordinate into ``blo``, ``bhi`` (and ``cur`` set
+    to ``blo``); False where it meets none.  The bounds are padded for their
+    round-off, so no particle within ``r`` is missed."""
+    for d in range(len(yi)):
+        pad = 1e-9 * r + 1e-15 * (abs(yi[d]) + abs(lo[d]) + r)
+        b0 = np.floor((yi[d] - r - pad - lo[d]) / H)
+        b1 = np.floor((yi[d] + r + pad - lo[d]) / H)
+        if b1 < 0 or b0 > nb[d] - 1:
+            return False
+        blo[d] = int(max(b0, 0.0))  # clamped before the cast: no overflow
+        bhi[d] = int(min(b1, nb[d] - 1.0))
+        cur[d] = blo[d]
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _next_run(cur, blo, bhi):
+    """Step ``cur`` over the coordinates past the first (whose buckets lie side
+    by side, one run of particles); False after the last run."""
+    d = 1
+    while d < len(cur):
+        cur[d] += 1
+        if cur[d] <= bhi[d]:
+            return True
+        cur[d] = blo[d]
+        d += 1
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _run_key(cur, stride):
+    """The bucket of ``cur`` with the first coordinate at 0."""
+    key = 0
+    for d in range(1, len(cur)):
+        key += cur[d] * stride[d]
+    return key
+
+
+@numba.njit(cache=True, inline="always")
+def _gap(y, i, xs, p, spherical):
+    """``max_d |y_id - x_pd|`` (box), or ``sum_d (y_id - x_pd)^2`` (spherical:
+    squared, as the trees compare it)."""
+    v = 0.0
+    if spherical:
+        for d in range(y.shape[1]):
+            v += (y[i, d] - xs[p, d]) ** 2
+    else:
+        for d in range(y.shape[1]):
+            v = max(v, abs(y[i, d] - xs[p, d]))
+    return v
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax, rows,
+                parts, n):
+    """Append to ``rows``, ``parts`` (``n`` used) the pairs (row i of ``y``,
+    particle I) of one :func:`bucket_grid` with ``|y_i - x_I| < a_I +
+    reach[i]`` (max norm, or Euclidean with ``spherical``); returns the arrays
+    (grown by doubling) and the new count."""
+    nrows, dim = y.shape
+    blo = np.empty(dim, dtype=np.int64)
+    bhi = np.empty(dim, dtype=np.int64)
+    cur = np.empty(dim, dtype=np.int64)
+    for i in range(nrows):
+        if not _bucket_range(y[i], amax + reach[i], lo, H, nb, blo, bhi, cur):
+            continue
+        while True:
+            key = _run_key(cur, stride)
+            for p in range(ptr[key + blo[0]], ptr[key + bhi[0] + 1]):
+                v = _gap(y, i, xs, p, spherical)
+                if spherical:
+                    v = np.sqrt(v)
+                if v < a_s[p] + reach[i]:
+                    if n == len(rows):
+                        r2 = np.empty(2 * n + 1024, dtype=np.int64)
+                        p2 = np.empty(2 * n + 1024, dtype=np.int64)
+                        r2[:n] = rows[:n]
+                        p2[:n] = parts[:n]
+                        rows, parts = r2, p2
+                    rows[n] = i
+                    parts[n] = ids[p]
+                    n += 1
+            if not _next_run(cur, blo, bhi):
+                break
+    return rows, parts, n
+
+
+@numba.njit(cache=True, nogil=True)
+def _pairs_csr(rows, parts, n, nrows):
+    """CSR by row of the pairs ``(rows[k], parts[k])``, ``k < n``, particles
+    ascending per row (what :func:`_csr_from_keys` gives)."""
+    ptr = np.zeros(nrows + 1, dtype=np.int64)
+    for k in range(n):
+        ptr[rows[k] + 1] += 1
+    for i in range(nrows):
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    out = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        out[fill[rows[k]]] = parts[k]
+        fill[rows[k]] += 1
+    for i in range(nrows):
+        sort_run(out, ptr[i], ptr[i + 1])
+    return ptr, out
+
+
+def grid_candidates(y, xp, ap, spherical, reach):
+    """The candidates of :func:`find_neighbours_in_cells`: the pairs of
+    :func:`_grouped_pairs` with ``shrink = 1`` (row i of ``y``, particle I
+    with ``|y_i - x_I| < a_I + reach[i]``), for isotropic radii, searched in
+    the groups' bucket grids (:func:`bucket_grid`) in numba, free of the GIL
+    (a 2D block of 4096 cells: 2.3-2.8 ms in the kernel, 5 ms in all, against
+    11-12 ms for the trees' ``sparse_distance_matrix``).  None
+    where the grids do not apply (radii per coordinate, or coordinates that
+    are not finite)."""
+    if ap.ndim != 1 or not np.isfinite(y).all() or not np.isfinite(reach).all():
+        return None
+    grids = _group_grids(xp, ap)
+    if grids is None:
+        return None
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    reach = np.ascontiguousarray(np.broadcast_to(np.asarray(reach, dtype=np.float64),
+                                                 (len(y),)))
+    cap = 32 * len(y) + 1024
+    rows, parts, n = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), 0
+    for g in grids:
+        rows, parts, n = _grid_pairs(y, reach, bool(spherical), *g[:6], g.a_s, g.ids,
+                                     g.amax, rows, parts, n)
+    return _pairs_csr(rows, parts, n, len(y))
+
+
 def _scaled_query_radius(rs, spherical):
     """Query radius, in coordinates divided by a group's largest radii, that
     holds every pair a row with scaled reach ``rs`` (nrows, dim) may keep."""
@@ -372,21 +645,71 @@ def _filter_candidates(x, cell_slot, cptr, cand, xp, ap, spherical):
     """Per point, the candidates of its cell that truly see it (CSR by point);
     ``ap`` is ``(npart, 1)`` (isotropic) or ``(npart, dim)``.  One pass over
     the candidates, into an output sized by their count (a view of it is
-    returned)."""
+    returned).
+
+    For one radius per particle the test of :func:`_inside` is written out on
+    the candidates' coordinates gathered side by side, and without branches
+    (each candidate is written, the count advanced by the test): 1.3-1.5x
+    faster on 2D and 3D blocks, the same lists."""
     npts, dim = x.shape
     ptr = np.zeros(npts + 1, dtype=np.int64)
     cap = 0
     for g in range(npts):
         cap += cptr[cell_slot[g] + 1] - cptr[cell_slot[g]]
-    out = np.empty(cap, dtype=np.int64)
+    out = np.empty(cap + 1, dtype=np.int64)
     o = 0
+    if ap.shape[1] > 1:  # radii per coordinate
+        for g in range(npts):
+            c = cell_slot[g]
+            for p in range(cptr[c], cptr[c + 1]):
+                I = cand[p]
+                if _inside(x[g], xp[I], ap[I], spherical):
+                    out[o] = I
+                    o += 1
+            ptr[g + 1] = o
+        return ptr, out[:o]
+    shrink = 1.0 - EDGE_TOL
+    nc = len(cand)
+    cx = np.empty((nc, dim))
+    ca = np.empty(nc)  # the shrunk radius (squared where spherical)
+    for p in range(nc):
+        I = cand[p]
+        for d in range(dim):
+            cx[p, d] = xp[I, d]
+        ca[p] = ap[I, 0] * shrink
+        if spherical:
+            ca[p] = ca[p] * ca[p]
     for g in range(npts):
         c = cell_slot[g]
-        for p in range(cptr[c], cptr[c + 1]):
-            I = cand[p]
-            if _inside(x[g], xp[I], ap[I], spherical):
-                out[o] = I
-                o += 1
+        if spherical:
+            for p in range(cptr[c], cptr[c + 1]):
+                r = 0.0
+                for d in range(dim):
+                    r += (x[g, d] - cx[p, d]) ** 2
+                out[o] = cand[p]
+                o += r < ca[p]
+        elif dim == 2:  # out unless |x_d - x_Id| >= a along some d (NaN: in)
+            x0, x1 = x[g, 0], x[g, 1]
+            for p in range(cptr[c], cptr[c + 1]):
+                a0 = ca[p]
+                out_ = (abs(x0 - cx[p, 0]) >= a0) | (abs(x1 - cx[p, 1]) >= a0)
+                out[o] = cand[p]
+                o += 1 - out_
+        elif dim == 3:
+            x0, x1, x2 = x[g, 0], x[g, 1], x[g, 2]
+            for p in range(cptr[c], cptr[c + 1]):
+                a0 = ca[p]
+                out_ = ((abs(x0 - cx[p, 0]) >= a0) | (abs(x1 - cx[p, 1]) >= a0)
+                        | (abs(x2 - cx[p, 2]) >= a0))
+                out[o] = cand[p]
+                o += 1 - out_
+        else:
+            for p in range(cptr[c], cptr[c + 1]):
+                out_ = False
+                for d in range(dim):
+                    out_ |= abs(x[g, d] - cx[p, d]) >= ca[p]
+                out[o] = cand[p]
+                o += 1 - out_
         ptr[g + 1] = o
     return ptr, out[:o]
 
@@ -422,10 +745,11 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
     """:func:`find_neighbours` for points that lie in known mesh cells.
 
     Candidates are found once per cell (particles whose support can reach the
-    cell's bounding box, by :meth:`cKDTree.sparse_distance_matrix` between
-    cell centres and particles, in groups of similar support), then filtered
-    point by point in numba: about ten times fewer tree pairs than a search
-    per point.  Same result and ordering as :func:`find_neighbours`; ``ap``
+    cell's bounding box, in groups of similar support: in the groups' bucket
+    grids, :func:`grid_candidates`, or where those do not apply by
+    :meth:`cKDTree.sparse_distance_matrix` between cell centres and
+    particles), then filtered point by point in numba: about ten times fewer
+    pairs than a search per point.  Same result and ordering as :func:`find_neighbours`; ``ap``
     as there, ``(npart,)`` or ``(npart, dim)``.
     """
     npts = x.shape[0]
@@ -444,7 +768,9 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
             f"particles per point), above the limit of {limit / 1e9:.3g} GB "
             "(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); use a "
             "smaller support.", estimate=nbytes, pairs=npairs, limit=limit)
-    cptr, cand = _grouped_pairs(centre.T, xp, ap, spherical, 1.0, reach)
+    found = grid_candidates(centre.T, xp, ap, spherical, reach)
+    cptr, cand = found if found is not None else _grouped_pairs(
+        centre.T, xp, ap, spherical, 1.0, reach)
     return _filter_candidates(np.ascontiguousarray(x, dtype=np.float64),
                               cell_slot.astype(np.int64).ravel(), cptr, cand,
                               np.ascontiguousarray(xp, dtype=np.float64),
@@ -495,6 +821,58 @@ def _cell_boxes(mesh, cells, spherical, directional=False):
     return ucells, cell_slot, centre, reach
 
 
+@numba.njit(cache=True, nogil=True)
+def _grid_count(y, r, spherical, lo, H, nb, stride, ptr, xs):
+    """Particles of one :func:`bucket_grid` within ``r`` of each row of ``y``
+    (distance at most ``r``, max norm or Euclidean: what
+    ``cKDTree.query_ball_point(..., return_length=True)`` counts, the
+    Euclidean distance compared squared, as there)."""
+    nrows, dim = y.shape
+    counts = np.zeros(nrows)
+    blo = np.empty(dim, dtype=np.int64)
+    bhi = np.empty(dim, dtype=np.int64)
+    cur = np.empty(dim, dtype=np.int64)
+    r2 = r * r
+    for i in range(nrows):
+        if not _bucket_range(y[i], r, lo, H, nb, blo, bhi, cur):
+            continue
+        c = 0
+        while True:
+            key = _run_key(cur, stride)
+            for p in range(ptr[key + blo[0]], ptr[key + bhi[0] + 1]):
+                c += _gap(y, i, xs, p, spherical) <= (r2 if spherical else r)
+            if not _next_run(cur, blo, bhi):
+                break
+        counts[i] = c
+    return counts
+
+
+def _ball_counts(y, reach, xp, ap, spherical, shrink):
+    """For each row of ``y``, the particles of each support group within the
+    group's largest radius plus the largest ``reach`` (times ``shrink``),
+    summed over the groups: counted in the bucket grids for isotropic radii
+    (no trees built), in the trees (scaled by the group's radii) otherwise."""
+    p = 2 if spherical else np.inf
+    counts = np.zeros(len(y))
+    grids = _group_grids(xp, ap) if ap.ndim == 1 and np.isfinite(y).all() else None
+    if grids is not None:
+        rmax = float(reach.max(initial=0.0))
+        for grid in grids:
+            r = shrink * float(grid.amax + rmax)
+            counts += _grid_count(np.ascontiguousarray(y, dtype=np.float64), r,
+                                  bool(spherical), *grid[:6])
+        return counts
+    for grp, R, sub, _ in _group_trees(xp, ap):
+        if R is not None:  # in coordinates divided by the group's radii
+            counts += sub.query_ball_point(y / R,
+                                           shrink * _scaled_query_radius(reach / R, spherical),
+                                           p=p, return_length=True)
+            continue
+        counts += sub.query_ball_point(y, shrink * float(ap[grp].max() + reach.max()),
+                                       p=p, return_length=True)
+    return counts
+
+
 def _estimate(npts, cell_slot, centre, reach, xp, ap, spherical, sample=1000, shrink=1.0):
     """Estimated candidate pairs, point-particle pairs and bytes of
     :func:`find_neighbours_in_cells`, from ball counts around at most
@@ -504,17 +882,7 @@ def _estimate(npts, cell_slot, centre, reach, xp, ap, spherical, sample=1000, sh
     nc, dim = centre.shape[1], centre.shape[0]
     w = np.bincount(cell_slot, minlength=nc).astype(np.float64)  # points per cell
     idx = np.unique(np.linspace(0, nc - 1, min(nc, sample)).astype(np.int64))
-    p = 2 if spherical else np.inf
-    counts = np.zeros(len(idx))
-    for grp, R, sub, _ in _group_trees(xp, ap):
-        if R is not None:  # in coordinates divided by the group's radii
-            counts += sub.query_ball_point(centre[:, idx].T / R,
-                                           shrink * _scaled_query_radius(reach / R, spherical),
-                                           p=p, return_length=True)
-            continue
-        counts += sub.query_ball_point(centre[:, idx].T,
-                                       shrink * float(ap[grp].max() + reach.max()),
-                                       p=p, return_length=True)
+    counts = _ball_counts(centre[:, idx].T, reach, xp, ap, spherical, shrink)
     ncand = counts.mean() * nc
     ws = w[idx].sum()
     npairs = (w[idx] * counts).sum() / ws * npts if ws > 0 else 0.0

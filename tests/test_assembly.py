@@ -100,6 +100,34 @@ def test_contraction_by_row_ranges_in_threads_is_the_one_thread_sum(ncomp):
         assert np.array_equal(run(threads), ref)
 
 
+def test_contraction_does_not_depend_on_the_order_of_a_cells_functions():
+    """The kernel walks a pattern row where a cell's columns ascend (the
+    layout's unions do) and bisects it where they do not: the same matrix to
+    the last bit with each cell's local functions in a random order."""
+    from skfem_meshfree import assembly as A
+    m = make_mesh("quad", n=10, jitter=0.2)
+    b = MeshfreeBasis(m, skfem.ElementVector(skfem.ElementQuad1()))
+    form = linear_elasticity(*lame_parameters(1.0, 0.3))
+    D = A.jet_matrix(form, b, A._parameters(form, b, {}))
+    indptr, indices = A.node_pattern(b)
+    lay = b.layout
+    assert np.all(np.diff(lay.loc_nodes[:lay.counts.min()], axis=0) > 0)
+    loc, V, G = lay.loc_nodes.copy(), lay.V.copy(), lay.G.copy()
+    rng = np.random.default_rng(0)
+    for e in range(lay.ncells):
+        p = rng.permutation(lay.counts[e])
+        loc[:len(p), e], V[:len(p), e], G[:len(p), :, e] = (
+            loc[p, e], V[p, e], G[p, :, e])
+    out = []
+    for args in ((lay.loc_nodes, lay.V, lay.G), (loc, V, G)):
+        o = np.zeros((len(indices), 2, 2))
+        A._accumulate(args[0], lay.counts, args[1], args[2], D, 2, indptr, indices, o,
+                      threads=1)
+        out.append(o)
+    assert not np.array_equal(loc, lay.loc_nodes)
+    assert np.abs(out[0]).max() > 0 and np.array_equal(out[0], out[1])
+
+
 @pytest.mark.parametrize("vector", [False, True])
 def test_linear_forms_take_the_jet_path_and_match_the_generic_one(vector):
     """Linear forms are contracted from their values on unit jets: the same

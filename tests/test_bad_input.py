@@ -161,6 +161,34 @@ def test_coincident_nodes_are_detected(boundary):
     MeshfreeBasis(m.remove_duplicate_nodes(), QUAD, boundary=boundary)
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_coincidence_prefilter_agrees_with_the_tree(dim):
+    """The bucket-grid prefilter of the coincident-node check says "a pair
+    within r" exactly when ``cKDTree.query_pairs(r)`` finds one: planted pairs
+    at 0.5 r and exactly r apart (found) and at 1.01 r (not), far from the
+    origin too."""
+    from scipy.spatial import cKDTree
+
+    from skfem_meshfree.checks import _any_within
+    rng = np.random.default_rng(dim)
+    r = 1e-6 if dim > 1 else 1e-9
+    seen = set()
+    for shift in (0.0, 1e3):
+        x = rng.uniform(0, 1, (2000, dim)) + shift
+        for gap in (None, 0.5 * r, r, 1.01 * r):
+            y = x.copy()
+            if gap is not None:
+                y[17] = y[1234]
+                y[17, 0] += gap
+            found = len(cKDTree(y).query_pairs(r, output_type="ndarray")) > 0
+            assert _any_within(y, r) == found
+            seen.add(found)
+    assert seen == {True, False}
+    # a refined spot in a wide box: a crowded grid, so the tree decides
+    spot = np.vstack([rng.uniform(0, 1, (500, dim)), 0.5 + 1e-4 * rng.uniform(0, 1, (5000, dim))])
+    assert _any_within(spot, 1e-12) is None
+
+
 def test_tangled_quad_is_refused_naming_the_element():
     m, _ = moved(grid(4), (0.5, 0.5), (0.8, 0.8))
     with pytest.raises(InvalidMeshError, match=r"element \d+ of the meshfree zone is "
