@@ -253,6 +253,7 @@ class BucketGrid(NamedTuple):
     ids: np.ndarray  #: their indices, in that order
     amax: float  #: the largest radius
     crowding: float  #: the mean over particles of their bucket's count
+    xabs: float  #: the largest coordinate magnitude
 
     @property
     def crowded(self):
@@ -322,7 +323,8 @@ def bucket_grid(xg, ag, ids):
     return BucketGrid(lo.astype(np.float64), float(H), nb, stride, ptr,
                       np.ascontiguousarray(xg[order]),
                       np.ascontiguousarray(ag[order], dtype=np.float64),
-                      ids[order].astype(np.int64), amax, crowding)
+                      ids[order].astype(np.int64), amax, crowding,
+                      float(np.abs(xg).max(initial=0.0)))
 
 
 def _build_grids(xp, ap):
@@ -488,19 +490,34 @@ def _gap(y, i, xs, p, spherical):
     return v
 
 
+#: Round-off allowance of the tight candidate test (:func:`grid_candidates`
+#: with ``edge``), in units of the float epsilon times the coordinates' size.
+CANDIDATE_SLACK = 16.0
+
+
 @numba.njit(cache=True, nogil=True)
-def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax, rows,
-                parts, n):
+def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax, xabs,
+                edge, rows, parts, n):
     """Append to ``rows``, ``parts`` (``n`` used) the pairs (row i of ``y``,
     particle I) of one :func:`bucket_grid` with ``|y_i - x_I| < a_I +
-    reach[i]`` (max norm, or Euclidean with ``spherical``); returns the arrays
-    (grown by doubling) and the new count."""
+    reach[i]`` (max norm, or Euclidean with ``spherical``), or with ``edge >
+    0`` the tight test ``|y_i - x_I| < a_I (1 - edge) + reach[i] + s_i``,
+    ``s_i`` the round-off allowance :data:`CANDIDATE_SLACK` ``eps (|y_i| +
+    |x| + a + reach[i])``; returns the arrays (grown by doubling) and the new
+    count."""
     nrows, dim = y.shape
     blo = np.empty(dim, dtype=np.int64)
     bhi = np.empty(dim, dtype=np.int64)
     cur = np.empty(dim, dtype=np.int64)
+    shrink = 1.0 - edge
     for i in range(nrows):
-        if not _bucket_range(y[i], amax + reach[i], lo, H, nb, blo, bhi, cur):
+        slack = 0.0
+        if edge > 0.0:
+            ymax = 0.0
+            for d in range(dim):
+                ymax = max(ymax, abs(y[i, d]))
+            slack = CANDIDATE_SLACK * 2.220446049250313e-16 * (ymax + xabs + amax + reach[i])
+        if not _bucket_range(y[i], amax + reach[i] + slack, lo, H, nb, blo, bhi, cur):
             continue
         while True:
             key = _run_key(cur, stride)
@@ -508,7 +525,8 @@ def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax,
                 v = _gap(y, i, xs, p, spherical)
                 if spherical:
                     v = np.sqrt(v)
-                if v < a_s[p] + reach[i]:
+                if (v < a_s[p] + reach[i] if edge == 0.0
+                        else v < a_s[p] * shrink + reach[i] + slack):
                     if n == len(rows):
                         r2 = np.empty(2 * n + 1024, dtype=np.int64)
                         p2 = np.empty(2 * n + 1024, dtype=np.int64)
@@ -542,10 +560,16 @@ def _pairs_csr(rows, parts, n, nrows):
     return ptr, out
 
 
-def grid_candidates(y, xp, ap, spherical, reach):
+def grid_candidates(y, xp, ap, spherical, reach, edge=0.0):
     """The candidates of :func:`find_neighbours_in_cells`: the pairs of
     :func:`_grouped_pairs` with ``shrink = 1`` (row i of ``y``, particle I
-    with ``|y_i - x_I| < a_I + reach[i]``), for isotropic radii, searched in
+    with ``|y_i - x_I| < a_I + reach[i]``), or with ``edge`` (the cell search
+    passes :data:`EDGE_TOL`) the tight test of :func:`_grid_pairs`, which
+    still holds every particle that sees a point within ``reach`` of the row
+    as the point search does (``|x - x_I| < a_I (1 - EDGE_TOL)``; by the
+    triangle inequality, with round-off allowed for) but leaves out those
+    exactly at ``a_I + reach`` (on grids, a whole layer: 3D hexahedra with
+    ``c = 2`` had 125 candidates per cell, now 64); for isotropic radii, searched in
     the groups' bucket grids (:func:`bucket_grid`) in numba, free of the GIL
     (a 2D block of 4096 cells: 2.3-2.8 ms in the kernel, 5 ms in all, against
     11-12 ms for the trees' ``sparse_distance_matrix``).  None
@@ -563,7 +587,7 @@ def grid_candidates(y, xp, ap, spherical, reach):
     rows, parts, n = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), 0
     for g in grids:
         rows, parts, n = _grid_pairs(y, reach, bool(spherical), *g[:6], g.a_s, g.ids,
-                                     g.amax, rows, parts, n)
+                                     g.amax, g.xabs, float(edge), rows, parts, n)
     return _pairs_csr(rows, parts, n, len(y))
 
 
@@ -768,7 +792,7 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
             f"particles per point), above the limit of {limit / 1e9:.3g} GB "
             "(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); use a "
             "smaller support.", estimate=nbytes, pairs=npairs, limit=limit)
-    found = grid_candidates(centre.T, xp, ap, spherical, reach)
+    found = grid_candidates(centre.T, xp, ap, spherical, reach, edge=EDGE_TOL)
     cptr, cand = found if found is not None else _grouped_pairs(
         centre.T, xp, ap, spherical, 1.0, reach)
     return _filter_candidates(np.ascontiguousarray(x, dtype=np.float64),

@@ -183,3 +183,43 @@ def test_bucket_grid_degenerate_groups_and_long_rows():
     # extents that overflow: no grid
     huge = np.array([[-1e308, -1e308, 0.0], [1e308, 1e308, 1.0]])
     assert N.bucket_grid(huge, np.ones(2), np.arange(2)) is None
+
+
+@pytest.mark.parametrize("kind", ["quad", "hex"])
+@pytest.mark.parametrize("spherical", [False, True])
+@pytest.mark.parametrize("shift", [0.0, 1e6])
+def test_tight_cell_candidates_keep_every_neighbour_on_lattice_ties(kind, spherical, shift):
+    """The cell search's tight candidate test (``grid_candidates(..., edge=
+    EDGE_TOL)``) leaves out the layer of particles at exactly ``a + reach``
+    from the cell centres (125 -> 64 per interior hexahedron for c = 2), and
+    the neighbour lists still equal the point search's: points at the cells'
+    corners, edge and face midpoints and centres (every tie of a lattice with
+    a = 2h), also far from the origin."""
+    import skfem
+
+    from skfem_meshfree import neighbours as N
+    n = 20 if kind == "quad" else 10
+    g = np.linspace(0.0, 1.0, n + 1) + shift
+    mesh = skfem.MeshQuad if kind == "quad" else skfem.MeshHex
+    m = mesh.init_tensor(*[g] * (2 if kind == "quad" else 3))
+    dim, h = m.dim(), 1.0 / n
+    xp = m.p.T.copy()
+    ap = np.full(m.nvertices, 2.0 * h)
+    ref = np.array(np.meshgrid(*[[0.0, 0.5, 1.0]] * dim, indexing="ij")).reshape(dim, -1)
+    cells = np.repeat(np.arange(m.nelements), ref.shape[1])
+    lo = m.p[:, m.t].min(axis=1)
+    x = (lo[:, cells] + h * np.tile(ref, m.nelements)).T
+    a = N.find_neighbours(x, xp, ap, spherical)
+    b = N.find_neighbours_in_cells(x, cells, m, xp, ap, spherical)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    _, slot, centre, reach = N._cell_boxes(m, np.arange(m.nelements), spherical)
+    exact = N.grid_candidates(centre.T, xp, ap, spherical, reach)
+    tight = N.grid_candidates(centre.T, xp, ap, spherical, reach, edge=N.EDGE_TOL)
+    if shift:  # the round-off allowance (coordinates of 1e6) may keep the ties
+        return
+    for c in range(m.nelements):  # a subset of the exact candidates, cell by cell
+        assert set(tight[1][tight[0][c]:tight[0][c + 1]]) <= set(
+            exact[1][exact[0][c]:exact[0][c + 1]])
+    if not spherical:  # no tie layer: 4 particles per axis, in the interior (exact: 6)
+        assert len(tight[1]) < len(exact[1])
+        assert np.diff(tight[0]).max() == 4 ** dim < np.diff(exact[0]).max()
