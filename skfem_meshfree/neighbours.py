@@ -564,9 +564,10 @@ def grid_candidates(y, xp, ap, spherical, reach, edge=0.0):
     """The candidates of :func:`find_neighbours_in_cells`: the pairs of
     :func:`_grouped_pairs` with ``shrink = 1`` (row i of ``y``, particle I
     with ``|y_i - x_I| < a_I + reach[i]``), or with ``edge`` (the cell search
-    passes :data:`EDGE_TOL`) the tight test of :func:`_grid_pairs`, which
-    still holds every particle that sees a point within ``reach`` of the row
-    as the point search does (``|x - x_I| < a_I (1 - EDGE_TOL)``; by the
+    passes :data:`EDGE_TOL`, with each cell's reach grown to its farthest
+    point) the tight test of :func:`_grid_pairs`, which still holds every
+    particle that sees a point within ``reach`` of the row as the point search
+    does (``|x - x_I| < a_I (1 - EDGE_TOL)``; by the
     triangle inequality, with round-off allowed for) but leaves out those
     exactly at ``a_I + reach`` (on grids, a whole layer: 3D hexahedra with
     ``c = 2`` had 125 candidates per cell, now 64); for isotropic radii, searched in
@@ -792,6 +793,12 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
             f"particles per point), above the limit of {limit / 1e9:.3g} GB "
             "(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); use a "
             "smaller support.", estimate=nbytes, pairs=npairs, limit=limit)
+    if ap.ndim == 1:  # each cell's reach grown to its farthest point (a point
+        # located in a cell up to a tolerance may lie just outside its box)
+        off = np.ascontiguousarray(x, dtype=np.float64) - centre[:, cell_slot].T
+        far = np.sqrt((off * off).sum(axis=1)) if spherical else np.abs(off).max(axis=1)
+        reach = np.ascontiguousarray(reach, dtype=np.float64).copy()
+        scatter_max(reach, cell_slot.astype(np.int64).ravel(), far)
     found = grid_candidates(centre.T, xp, ap, spherical, reach, edge=EDGE_TOL)
     cptr, cand = found if found is not None else _grouped_pairs(
         centre.T, xp, ap, spherical, 1.0, reach)

@@ -223,3 +223,35 @@ def test_tight_cell_candidates_keep_every_neighbour_on_lattice_ties(kind, spheri
     if not spherical:  # no tie layer: 4 particles per axis, in the interior (exact: 6)
         assert len(tight[1]) < len(exact[1])
         assert np.diff(tight[0]).max() == 4 ** dim < np.diff(exact[0]).max()
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("spherical", [False, True])
+def test_cell_search_keeps_neighbours_of_points_just_outside_their_cell(dim, spherical):
+    """Points located in a cell up to a tolerance (``Zone.in_cells``,
+    ``Zone.locate``: 1e-9 in reference coordinates) may lie just outside its
+    box; the cell's reach grows to them, so a particle whose support holds
+    such a point by a hair (radius tuned to the last ulps) is still found, as
+    the point search finds it."""
+    import skfem
+
+    from skfem_meshfree import neighbours as N
+    rng = np.random.default_rng(dim)
+    n = {1: 10, 2: 6, 3: 4}[dim]
+    h = 1.0 / n
+    g = np.linspace(0, 1, n + 1)
+    m = skfem.MeshLine(g) if dim == 1 else (skfem.MeshQuad, skfem.MeshHex)[dim - 2].init_tensor(
+        *[g] * dim)
+    xp = m.p.T.copy()
+    for _ in range(20):
+        e = int(rng.integers(m.nelements))
+        lo, hi = m.p[:, m.t[:, e]].min(axis=1), m.p[:, m.t[:, e]].max(axis=1)
+        x = 0.5 * (lo + hi) + rng.choice([-1.0, 1.0], dim) * (0.5 * h + 0.9e-9 * h)
+        I = int(rng.integers(m.nvertices))
+        d = x - xp[I]
+        ap = np.full(m.nvertices, 2.0 * h)
+        ap[I] = (np.linalg.norm(d) if spherical else np.abs(d).max()) / (1 - N.EDGE_TOL) \
+            * (1 + 16 * 2.2e-16)
+        a = N.find_neighbours(x[None], xp, ap, spherical)
+        b = N.find_neighbours_in_cells(x[None], np.array([e]), m, xp, ap, spherical)
+        assert np.array_equal(a[1], b[1])
