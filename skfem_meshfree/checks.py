@@ -311,8 +311,8 @@ def check_zone_mesh(mesh, elem, tind, topology=None):
 def _any_within(x, r):
     """Whether two of the points ``x (n, dim)`` (finite) lie within ``r`` of
     each other (Euclidean, distance at most ``r``, as ``cKDTree.query_pairs``),
-    counted in a bucket grid in numba (20x faster than building the tree at
-    1e6 nodes, 0.3 s; the tree then only runs to name the pairs); None where
+    counted in a bucket grid in numba (0.32 s against 0.54 s for the tree's
+    build and query on 1e6 nodes; the tree then only runs to name the pairs); None where
     the grid would be crowded (:attr:`~skfem_meshfree.neighbours.BucketGrid.crowded`:
     nodes clustered in a wide box, e.g. a refined spot) or cannot be built."""
     from .neighbours import _grid_count, bucket_grid
