@@ -262,7 +262,7 @@ class BucketGrid(NamedTuple):
         return self.H > 2.0 * GRID_WIDTH * self.amax and self.crowding > GRID_CROWDING
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _counting_sort(key, by_id, nkeys):
     """The CSR pointer of ``key`` (values below ``nkeys``) and the order of its
     entries by key, then by ``by_id`` (the entries in ascending id): a stable
@@ -493,6 +493,7 @@ def _gap(y, i, xs, p, spherical):
 #: Round-off allowance of the tight candidate test (:func:`grid_candidates`
 #: with ``edge``), in units of the float epsilon times the coordinates' size.
 CANDIDATE_SLACK = 16.0
+_EPS = float(np.finfo(np.float64).eps)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -516,7 +517,7 @@ def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax,
             ymax = 0.0
             for d in range(dim):
                 ymax = max(ymax, abs(y[i, d]))
-            slack = CANDIDATE_SLACK * 2.220446049250313e-16 * (ymax + xabs + amax + reach[i])
+            slack = CANDIDATE_SLACK * _EPS * (ymax + xabs + amax + reach[i])
         if not _bucket_range(y[i], amax + reach[i] + slack, lo, H, nb, blo, bhi, cur):
             continue
         while True:
@@ -545,16 +546,8 @@ def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax,
 def _pairs_csr(rows, parts, n, nrows):
     """CSR by row of the pairs ``(rows[k], parts[k])``, ``k < n``, particles
     ascending per row (what :func:`_csr_from_keys` gives)."""
-    ptr = np.zeros(nrows + 1, dtype=np.int64)
-    for k in range(n):
-        ptr[rows[k] + 1] += 1
-    for i in range(nrows):
-        ptr[i + 1] += ptr[i]
-    fill = ptr[:-1].copy()
-    out = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        out[fill[rows[k]]] = parts[k]
-        fill[rows[k]] += 1
+    ptr, order = _counting_sort(rows[:n], np.arange(n), nrows)
+    out = parts[order]
     for i in range(nrows):
         sort_run(out, ptr[i], ptr[i + 1])
     return ptr, out
@@ -793,17 +786,18 @@ def find_neighbours_in_cells(x, cells, mesh, xp, ap, spherical=False):
             f"particles per point), above the limit of {limit / 1e9:.3g} GB "
             "(skfem_meshfree.neighbours.MEMORY_LIMIT, default half the memory); use a "
             "smaller support.", estimate=nbytes, pairs=npairs, limit=limit)
+    slot = cell_slot.astype(np.int64).ravel()
     if ap.ndim == 1:  # each cell's reach grown to its farthest point (a point
         # located in a cell up to a tolerance may lie just outside its box)
         off = np.ascontiguousarray(x, dtype=np.float64) - centre[:, cell_slot].T
         far = np.sqrt((off * off).sum(axis=1)) if spherical else np.abs(off).max(axis=1)
         reach = np.ascontiguousarray(reach, dtype=np.float64).copy()
-        scatter_max(reach, cell_slot.astype(np.int64).ravel(), far)
+        scatter_max(reach, slot, far)
     found = grid_candidates(centre.T, xp, ap, spherical, reach, edge=EDGE_TOL)
     cptr, cand = found if found is not None else _grouped_pairs(
         centre.T, xp, ap, spherical, 1.0, reach)
     return _filter_candidates(np.ascontiguousarray(x, dtype=np.float64),
-                              cell_slot.astype(np.int64).ravel(), cptr, cand,
+                              slot, cptr, cand,
                               np.ascontiguousarray(xp, dtype=np.float64),
                               np.ascontiguousarray(ap.reshape(npart, -1)), bool(spherical))
 
