@@ -11,7 +11,9 @@ friction 0.2 between punch and block (the paper's values).  Q1 meshes
 ``boundary="fe"``) over 0 <= x <= 1.0, the full height (the column under and
 beside the punch, where the FE mesh distorts), FE Q1 beyond, F-bar in both.
 Contact on every top-face node with x <= 1.5 in (past 0.5 in the punch's
-flanks meet the material that flows up beside it).
+flanks meet the material that flows up beside it), the penalty pressure
+integrated over the top-face facets (``method="segment"``, 4 Gauss points per
+facet; ``--contact penalty`` for nodal springs).
 
 Time scaling: the paper's 0.01 in/s would need about 1e8 explicit steps; the
 punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
@@ -30,14 +32,16 @@ points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
 (fig. 6: the coupled run at several strokes), ``forging_force.png`` (punch
 force against stroke) and ``forging.json`` (the summary).
 
-Run ``python examples/forging.py`` (22-28 minutes here, most of it FE-only
+Run ``python examples/forging.py`` (about 20 minutes here, most of it FE-only
 past 0.8 in; ``--fe-stroke 0.8`` to stop it at the full stroke, ``--n 80`` for
-the 80 x 60 mesh, ``--quick`` for a 40 x 30 run to 0.1 in).  The summary keeps each force-stroke
-curve's running mean over 0.02 in at every 0.0025 in; an 80 x 60 run in a
-folder that holds the 40 x 30 ``forging.json`` also reports the two meshes'
-difference (``compare_meshes``): ``python examples/forging.py --fe-stroke 0.8
---out D && python examples/forging.py --n 80 --fe-stroke 0.8 --out D`` (about
-5 and 25 minutes here).
+the 80 x 60 mesh, ``--quick`` for a 40 x 30 run to 0.1 in, ``--contact
+penalty`` for nodal springs instead of the facet-integrated pressure).  The
+summary keeps each force-stroke curve's running mean over 0.02 in at every
+0.0025 in; an 80 x 60 run in a folder that holds the 40 x 30
+``forging.json`` also reports the two meshes' difference
+(``compare_meshes``): ``python examples/forging.py --fe-stroke 0.8 --out D &&
+python examples/forging.py --n 80 --fe-stroke 0.8 --out D`` (about 5 and 30
+minutes here).
 """
 import argparse
 import json
@@ -71,6 +75,11 @@ DT_MIN = 0.01
 RECORD_EVERY = 20
 #: The full stroke (in): the figures "to the full stroke" of a run driven on.
 FULL_STROKE = 0.8
+#: The contact method (``Model.add_contact(method=...)``): the facet-integrated
+#: pressure, whose contact edge moves through a facet instead of jumping from
+#: node to node (nodal springs, ``"penalty"``, step the coarse mesh's force by
+#: a node's share, 3-5%, each time the outermost node leaves the punch).
+CONTACT = "segment"
 
 
 def punch_motion(speed):
@@ -110,7 +119,7 @@ def build(n=40, coupled=True):
 
 
 def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, frames=33,
-        dt_min=DT_MIN):
+        dt_min=DT_MIN, contact=None):
     """One forging run; returns a dict of what it measured (and the Result).
 
     The run fails where an element inverts (``InvertedElementError``) or its
@@ -120,7 +129,8 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
     m, bases, model, top = build(n, coupled)
     velocity, time_at = punch_motion(speed)
     punch = RigidCircle([0.0, H + R], R, velocity=velocity)
-    ct = model.add_contact(punch, top, friction=FRICTION, name="punch")
+    contact = CONTACT if contact is None else contact
+    ct = model.add_contact(punch, top, friction=FRICTION, name="punch", method=contact)
     name = "coupled" if coupled else "fe"
     tag = ("" if n == 40 else f"_{n}") + ("" if speed == 40.0 else f"_v{speed:g}")
     xdmf = Path(out) / f"forging_{name}{tag}.xdmf"
@@ -170,7 +180,9 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
 
 def contact_table(run_data, every=0.05):
     """Force, contact half-width and mean pressure / k at every ``every`` in,
-    from the XDMF frames (nodes of the top face inside the punch), with the
+    from the XDMF frames (the half-width: the outermost of the contact's
+    points inside the punch, its nodes or with ``"segment"`` the Gauss points
+    of its facets, within R 1e-3), with the
     nodes in contact, the penetration over h and KE/IE at the first sample at
     or after the frame (frames are written at sample steps)."""
     s_all, force, r, m, bases, model, punch = run_data
@@ -179,10 +191,11 @@ def contact_table(run_data, every=0.05):
     with meshio.xdmf.TimeSeriesReader(r.output) as rd:
         rd.read_points_cells()
         frames = [rd.read_data(k) for k in range(rd.num_steps)]
-    top = np.nonzero(np.isclose(m.p[1], H))[0]
+    ct = model.contacts[0]
     for t, pd, _ in frames:
         stroke = float(np.interp(t, r.time, s_all))
-        x = m.p[:, top].T + pd["displacement"][top, :2]
+        # the contact's points: its nodes, or the Gauss points of its facets
+        x = ct.contact_points(np.ascontiguousarray(pd["displacement"][:, :2]))
         centre = np.array([0.0, H + R - stroke])
         inside = np.linalg.norm(x - centre, axis=1) < R * (1 + 1e-3)
         width = float(x[inside, 0].max()) if inside.any() else 0.0
@@ -338,14 +351,18 @@ def steps_to(run_data, stroke):
 
 
 def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
-         fe_stroke=None, coupled_stroke=None):
+         fe_stroke=None, coupled_stroke=None, contact=None):
     """FE-only driven to ``fe_stroke`` (default ``stroke``: where FE survives the
     full stroke it is driven on until it fails) and coupled to ``stroke`` (or
     on to ``coupled_stroke``) runs."""
     out = Path(out)
-    fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress)
-    co = run(n, True, max(stroke, coupled_stroke or stroke), speeds[0], out, progress)
-    summary = {"assumptions": __doc__.split("\n\n")[1], "fe": fe[0], "coupled": co[0]}
+    contact = CONTACT if contact is None else contact
+    fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress,
+             contact=contact)
+    co = run(n, True, max(stroke, coupled_stroke or stroke), speeds[0], out, progress,
+             contact=contact)
+    summary = {"assumptions": __doc__.split("\n\n")[1], "contact": contact,
+               "fe": fe[0], "coupled": co[0]}
     for key, data in (("fe", fe[1]), ("coupled", co[1])):  # force-stroke, every 0.01 in
         grid = np.arange(0.0, data[0][-1], 0.01)
         summary[f"{key} force-stroke"] = [[float(g), float(np.interp(g, data[0], data[1]))]
@@ -375,7 +392,7 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     summary["coupled contact table"] = contact_table(co[1])
     summary["fe contact table"] = contact_table(fe[1])
     for sp in speeds[1:]:
-        other = run(n, True, stroke, sp, out, progress)
+        other = run(n, True, stroke, sp, out, progress, contact=contact)
         top = min(other[0]["reached stroke in"], co[0]["reached stroke in"])
         summary[f"max force difference, speed {sp} vs {speeds[0]} in/s"] = compare(
             other[1], co[1], 0.1, top - 0.01)
@@ -407,10 +424,13 @@ if __name__ == "__main__":
     ap.add_argument("--coupled-stroke", type=float, default=None,
                     help="drive the coupled run on past 0.8 in, to this stroke (same "
                          "failure rules)")
+    ap.add_argument("--contact", choices=("penalty", "segment"), default=CONTACT,
+                    help="the punch contact: nodal penalty springs, or the penalty "
+                         "pressure integrated over the top-face facets")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     if args.quick:
-        main(40, 0.1, tuple(args.speeds), args.out)
+        main(40, 0.1, tuple(args.speeds), args.out, contact=args.contact)
     else:
         main(args.n, 0.8, tuple(args.speeds), args.out, fe_stroke=args.fe_stroke,
-             coupled_stroke=args.coupled_stroke)
+             coupled_stroke=args.coupled_stroke, contact=args.contact)

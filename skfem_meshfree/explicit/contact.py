@@ -1,4 +1,5 @@
-r"""Rigid tools and node-to-surface penalty contact with Coulomb friction.
+r"""Rigid tools and penalty (node-to-surface or facet-integrated) or kinematic
+contact with Coulomb friction.
 
 A tool is a rigid surface that translates with a prescribed velocity
 ``velocity(t)`` (a vector; :func:`~skfem_meshfree.explicit.smooth_ramp` times
@@ -28,6 +29,40 @@ The forces enter the balance as the contact work (normal penalty energy and
 friction dissipation, and the tool's work); the stable step counts the
 penalty springs.
 
+``method="segment"`` (2D) evaluates the same penalty pressure and friction
+traction at Gauss points of the contact facets (the boundary edges with both
+nodes in the contact) instead of at the nodes: with :math:`k_p =
+\beta(\lambda + 2\mu)/h_f` per unit area (:math:`h_f` the mean size of the
+facet's nodes),
+
+.. math::  f_a = \sum_f \sum_q w_q L_f\, N_a(\xi_q)\,
+           \bigl(k_p \max(-g_q, 0)\, n_q + t_q\bigr),
+
+:math:`L_f` the facet's current length, :math:`N_a` its linear functions,
+:math:`t_q` the friction traction of the point (trial :math:`t_q - k_p \Delta
+u_{t,q}`, capped at :math:`\mu p_q`).  The contact edge then moves through a
+facet point by point instead of jumping from node to node, so a coarse mesh's
+force does not step by a node's share each time its outermost node comes into
+or out of contact, and a facet whose nodes lie outside a curved tool while its
+middle cuts into it (a stretched facet under a punch) is pushed out.  The
+penetration is gauged at the Gauss points (over :math:`h_f`) and at the nodes;
+``Result.contact_nodes`` counts the nodes of the facets that carry pressure
+(both ends of each, so usually one more than the nodes that penetrate);
+the stable step counts each node's row sum :math:`\sum_f k_p L_f / 2`, an
+upper bound of the consistent penalty and stick stiffness (the terms from
+the facets' current lengths, of relative size penetration / :math:`L_f`,
+are not counted), which grows as the facets stretch: a new estimate is due
+once a node's has grown by 5% since the last.  The booked contact work is
+the work of these forces (with current lengths they are not the gradient of
+a penalty potential; the difference is of relative size penetration /
+:math:`2 L_f`).  With ``boundary="fe"`` the meshfree functions vanish on a
+zone's boundary (n = 1), so the facets' linear interpolation of the nodal
+values is the body's surface there too (other orders are warned about).  A
+limit: Gauss points never sit at a facet's ends, so a node at the end of the
+contact set (a body corner) that meets a tool face at an angle is held only
+once the tool reaches the first Gauss point: include the facets beyond the
+expected contact, as the forging example does, or use nodal springs there.
+
 ``method="constraint"`` (lumped mass only) replaces the springs by the force
 that puts each node exactly on the tool at the end of the step, the
 kinematic contact of LS-DYNA's rigid walls (a forward-increment Lagrange
@@ -48,9 +83,13 @@ with the springs.  A node in two kinematic contacts at once (a corner
 between two tools) is corrected by each in turn, in the order they were
 added; the later one can push it back into the earlier one's tool.
 """
+import logging
 import time as _time
 
+import numba
 import numpy as np
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline"]
 
@@ -229,18 +268,28 @@ class RigidPolyline(RigidTool):
         return sign * best - self.fillet, normal
 
 
-METHODS = ("penalty", "constraint")
+METHODS = ("penalty", "segment", "constraint")
+
+#: Gauss points per contact facet of ``method="segment"`` (default).
+FACET_POINTS = 4
 
 
 class Contact:
     """Contact of one tool with a set of FE-type nodes (see module doc):
-    penalty springs or, ``method="constraint"``, kinematic."""
+    penalty springs at the nodes, ``method="segment"`` the penalty pressure
+    integrated over the contact facets, or ``method="constraint"`` kinematic."""
 
-    def __init__(self, model, tool, nodes, friction, penalty, name, method="penalty"):
+    def __init__(self, model, tool, nodes, friction, penalty, name, method="penalty",
+                 facet_points=None):
         self.model, self.tool, self.name = model, tool, name
         if method not in METHODS:
-            raise ValueError(f"add_contact: method={method!r}; use 'penalty' (springs) or "
-                             "'constraint' (kinematic: the nodes are put on the tool).")
+            raise ValueError(f"add_contact: method={method!r}; use 'penalty' (springs at "
+                             "the nodes), 'segment' (penalty pressure integrated over the "
+                             "contact facets) or 'constraint' (kinematic: the nodes are put "
+                             "on the tool).")
+        if facet_points is not None and method != "segment":
+            raise ValueError(f"add_contact: facet_points is for method='segment', not "
+                             f"{method!r}.")
         self.method = method
         if method == "constraint":
             if penalty is not None:
@@ -271,16 +320,25 @@ class Contact:
         if not model.active[self.nodes].all():
             raise ValueError("add_contact: some nodes belong to no basis of the model.")
         self.h, self.area = _node_size_and_area(model, self.nodes)
-        if method == "penalty":
+        if method == "segment":
+            self._init_segments(model, facet_points)
+        if method in ("penalty", "segment"):
             self.beta = 0.1 if penalty is None else float(penalty)
             if not (np.isfinite(self.beta) and self.beta > 0):
                 raise ValueError(f"penalty={penalty!r} must be positive (the factor beta "
-                                 "of beta (lambda + 2 mu) A / h).")
+                                 "of beta (lambda + 2 mu) A / h per node, or of beta "
+                                 "(lambda + 2 mu) / h per unit area with 'segment').")
             mod = max(m.lam + 2 * m.mu for m in model.materials)
             self.k = self.beta * mod * self.area / self.h
+            if method == "segment":  # per unit area, per facet; the nodes' row sums
+                self._kp = self.beta * mod / self._hf
+                x = model.mesh.p[:, self.nodes].T + model.d[self.nodes]
+                self.k = np.zeros(len(self.nodes))
+                _facet_row_sums(x, self._fl, self._kp, self.k)
         else:  # kinematic: no springs
             self.beta = None
             self.k = np.zeros(len(self.nodes))
+        self._k_est = self.k.copy()  # the springs the last stable-step estimate saw
         self.ft = np.zeros((len(self.nodes), dim))  # tangential forces
         self.x_prev = None
         self.tool_prev = tool.offset.copy()
@@ -297,6 +355,10 @@ class Contact:
         self.tool.advance(t)
         X = model.mesh.p[:, self.nodes].T
         x = X + model.d[self.nodes]
+        if self.method == "segment":
+            self._add_segment_force(x, f)
+            self.seconds += _time.perf_counter() - t0
+            return
         g, n = self.tool.gap(x)
         pen = np.maximum(-g, 0.0)
         on = pen > 0
@@ -306,8 +368,9 @@ class Contact:
             self.seconds += _time.perf_counter() - t0
             return
         fn = (self.k * pen)[:, None] * n
-        if self.x_prev is None:
+        if self.x_prev is None:  # no slip before the first call
             self.x_prev = x.copy()
+            self.tool_prev = self.tool.offset.copy()
         du = (x - self.x_prev) - (self.tool.offset - self.tool_prev)
         self.x_prev = x.copy()
         self.tool_prev = self.tool.offset.copy()
@@ -326,6 +389,91 @@ class Contact:
         f[self.nodes] += fc
         self.force_on_tool = -fc.sum(axis=0)
         self.seconds += _time.perf_counter() - t0
+
+    def _init_segments(self, model, npts):
+        """The contact facets of ``method="segment"`` (2D: boundary edges
+        with both ends in the node set), their Gauss points and weights."""
+        mesh = model.mesh
+        if mesh.dim() != 2:
+            raise ValueError(f"add_contact: method='segment' is built for 2D meshes (line "
+                             f"facets), got a {mesh.dim()}D mesh; use method='penalty' or "
+                             "'constraint'.")
+        npts = FACET_POINTS if npts is None else npts
+        if isinstance(npts, bool) or not (isinstance(npts, (int, np.integer))
+                                          and 1 <= npts <= 16):
+            raise ValueError(f"facet_points={npts!r} must be an integer in [1, 16] "
+                             f"(Gauss points per facet; default {FACET_POINTS}).")
+        bf = mesh.boundary_facets()
+        inset = np.zeros(mesh.nvertices, dtype=bool)
+        inset[self.nodes] = True
+        bf = bf[inset[mesh.facets[:, bf]].all(axis=0)]
+        fv = mesh.facets[:, bf]
+        for b in model.bases:  # the facets' linear interpolation is the surface for n = 1
+            if hasattr(b, "particles") and b.order != 1 and \
+                    np.isin(mesh.f2t[0, bf], b.tind).any():
+                logger.warning(
+                    "add_contact: method='segment' interpolates the nodal values linearly "
+                    "along the facets, but the meshfree zone on them has order %d, whose "
+                    "functions need not vanish on its boundary (they do for order 1): the "
+                    "contact sees the FE interpolation, not the body's surface there.",
+                    b.order)
+        covered = np.zeros(mesh.nvertices, dtype=bool)
+        covered[fv.ravel()] = True
+        if not covered[self.nodes].all():
+            lone = self.nodes[~covered[self.nodes]][0]
+            raise ValueError(f"add_contact: node {lone} is on no boundary facet whose "
+                             "nodes are all in the contact; method='segment' integrates "
+                             "over such facets: add the facet's other node, or use "
+                             "method='penalty' (nodal springs).")
+        local = np.searchsorted(self.nodes, fv)  # (2, nf) into self.nodes
+        xi, w = np.polynomial.legendre.leggauss(int(npts))
+        xi, w = 0.5 * (xi + 1.0), 0.5 * w  # on [0, 1]
+        self._fl = local
+        self._N = np.stack([1.0 - xi, xi])  # (2, nq): the facet's linear functions
+        self._w = w  # (nq,): the weights on [0, 1], times each facet's current length
+        self._hf = 0.5 * (self.h[local[0]] + self.h[local[1]])  # (nf,)
+        self._tt = np.zeros((fv.shape[1], len(xi), model.dim))  # tangential tractions
+        self._xq_prev = None
+
+    def _add_segment_force(self, x, f):
+        r"""``method="segment"``: the penalty pressure :math:`p = k_p
+        \max(-g, 0)`, :math:`k_p = \beta(\lambda + 2\mu)/h_f` per unit
+        area, and the friction traction (the same stick/slip return map as
+        the nodal springs', per Gauss point) integrated over each contact
+        facet with the facet's linear functions: :math:`f_a = \sum_q w_q L_f
+        N_a(\xi_q)\, t_q` (current length :math:`L_f`)."""
+        fl, N = self._fl, self._N
+        xq = _facet_points(x, fl, N)
+        g, n = _checked_gap(self.tool, xq)
+        if self._xq_prev is None:  # no slip before the first call
+            self._xq_prev = xq.copy()
+            self.tool_prev = self.tool.offset.copy()
+        dtool = self.tool.offset - self.tool_prev
+        fc = np.zeros_like(x)
+        touched = np.zeros(len(x), dtype=np.bool_)
+        k = np.zeros(len(x))
+        pq = _segment_forces(x, xq, g, n, self._xq_prev, dtool, self._kp, self._w, self._hf,
+                             fl, N, self.mu, self._tt, fc, touched, k)
+        self.k = k
+        self._xq_prev = xq
+        self.tool_prev = self.tool.offset.copy()
+        f[self.nodes] += fc
+        self.force_on_tool = -fc.sum(axis=0)
+        # the gauge: the Gauss points' penetration over their facet's size and
+        # the nodes', the nodes of facets that carry pressure
+        gn, _ = self.tool.gap(x)
+        self.touching = int(touched.sum())
+        self.penetration = float(max(pq, (np.maximum(-gn, 0.0) / self.h).max()))
+        self.max_penetration = max(self.max_penetration, self.penetration)
+
+    def contact_points(self, d=None):
+        """Current positions (npts, dim) of the points at which the contact
+        acts, for the nodal displacements d (nnodes, dim; default the
+        model's): the nodes, or with ``method="segment"`` the Gauss points of
+        the contact facets (facet by facet)."""
+        d = self.model.d if d is None else np.asarray(d, dtype=np.float64)
+        x = self.model.mesh.p[:, self.nodes].T + d[self.nodes]
+        return _facet_points(x, self._fl, self._N) if self.method == "segment" else x
 
     def _gauge(self, pen, on):
         """The penetration (over h) and the nodes in contact at this step, and
@@ -379,10 +527,122 @@ class Contact:
 
     def stiffness_times(self, model, v):
         """Penalty springs times v (nnodes, dim), isotropic (an upper bound of
-        the contact stiffness, for the stable step)."""
+        the contact stiffness, for the stable step; ``"segment"``: each node's
+        row sum of the consistent facet stiffness, which bounds it since the
+        facet functions are nonnegative and sum to one; recomputed at the
+        model's current displacements)."""
+        if self.method == "segment":
+            x = model.mesh.p[:, self.nodes].T + model.d[self.nodes]
+            self.k = np.zeros(len(self.nodes))
+            _facet_row_sums(x, self._fl, self._kp, self.k)
         out = np.zeros_like(v)
         out[self.nodes] = self.k[:, None] * v[self.nodes]
+        self._k_est = self.k.copy()
         return out
+
+    def stiffened(self, tol=0.05):
+        """Whether a node's spring has grown by more than ``tol`` since the
+        last stable-step estimate (``"segment"``: the springs follow the
+        facets' current lengths), so that a new estimate is due."""
+        return bool(np.any(self.k > (1.0 + tol) * self._k_est))
+
+
+def _checked_gap(tool, x):
+    """The tool's gap and normals at x as float64 arrays of the right shape
+    (what the numba kernels read without bounds checks)."""
+    g, n = tool.gap(x)
+    g = np.ascontiguousarray(g, dtype=np.float64)
+    n = np.asarray(n, dtype=np.float64)
+    if g.shape != (len(x),) or n.shape != x.shape:
+        raise ValueError(f"{type(tool).__name__}.gap returned shapes {g.shape} and "
+                         f"{n.shape} for {len(x)} points; it must return the signed "
+                         f"distances ({len(x)},) and the unit normals {x.shape}.")
+    return g, n
+
+
+@numba.njit(cache=True)
+def _facet_points(x, fl, N):
+    """The Gauss points (nf * nq, dim) of the facets fl (2, nf) on the node
+    positions x (nn, dim): x_q = N_0(xi_q) x_a + N_1(xi_q) x_b."""
+    nf, nq, dim = fl.shape[1], N.shape[1], x.shape[1]
+    xq = np.empty((nf * nq, dim))
+    for f in range(nf):
+        a, b = fl[0, f], fl[1, f]
+        for q in range(nq):
+            for d in range(dim):
+                xq[f * nq + q, d] = N[0, q] * x[a, d] + N[1, q] * x[b, d]
+    return xq
+
+
+@numba.njit(cache=True)
+def _facet_row_sums(x, fl, kp, k):
+    r"""Each node's row sum of the facet contact stiffness into k (nn,):
+    :math:`\sum_f k_p L_f / 2` with the facets' current lengths."""
+    for f in range(fl.shape[1]):
+        a, b = fl[0, f], fl[1, f]
+        L = 0.0
+        for d in range(x.shape[1]):
+            L += (x[b, d] - x[a, d]) ** 2
+        half = 0.5 * kp[f] * np.sqrt(L)
+        k[a] += half
+        k[b] += half
+
+
+@numba.njit(cache=True)
+def _segment_forces(x, xq, g, n, xq_prev, dtool, kp, w, hf, fl, N, mu, tt, fc, touched, k):
+    """The facet-integrated contact forces of ``method="segment"`` into fc
+    (nn, dim): per Gauss point the penalty pressure p = k_p max(-g, 0) along
+    n and the friction traction tt (nf, nq, dim; updated in place: trial
+    tt - k_p du_t on the tangent plane, capped at mu p), times w_q L_f
+    N_a(xi_q) (L_f the facet's current length) to each of the facet's nodes;
+    the nodes' row sums into k (nn,); marks the nodes of facets that carry
+    pressure in touched and returns the largest penetration over h_f."""
+    nf, nq, dim = fl.shape[1], w.shape[0], x.shape[1]
+    _facet_row_sums(x, fl, kp, k)
+    worst = 0.0
+    tr = np.empty(dim)
+    for f in range(nf):
+        L = 0.0
+        for d in range(dim):
+            L += (x[fl[1, f], d] - x[fl[0, f], d]) ** 2
+        L = np.sqrt(L)
+        active = False
+        for q in range(nq):
+            i = f * nq + q
+            pen = -g[i]
+            if pen > 0:
+                active = True
+                worst = max(worst, pen / hf[f])
+                p = kp[f] * pen
+                for d in range(dim):
+                    tr[d] = p * n[i, d]
+                if mu > 0:
+                    tn = 0.0
+                    for d in range(dim):
+                        tt[f, q, d] -= kp[f] * ((xq[i, d] - xq_prev[i, d]) - dtool[d])
+                        tn += tt[f, q, d] * n[i, d]
+                    mag2 = 0.0
+                    for d in range(dim):
+                        tt[f, q, d] -= tn * n[i, d]
+                        mag2 += tt[f, q, d] ** 2
+                    lim = mu * p
+                    if mag2 > lim * lim:
+                        scale = lim / np.sqrt(mag2)
+                        for d in range(dim):
+                            tt[f, q, d] *= scale
+                    for d in range(dim):
+                        tr[d] += tt[f, q, d]
+                for j in range(2):
+                    wj = w[q] * L * N[j, q]
+                    for d in range(dim):
+                        fc[fl[j, f], d] += wj * tr[d]
+            else:
+                for d in range(dim):
+                    tt[f, q, d] = 0.0
+        if active:
+            touched[fl[0, f]] = True
+            touched[fl[1, f]] = True
+    return worst
 
 
 def _node_size_and_area(model, nodes):

@@ -125,6 +125,8 @@ class Result:
         Per contact, at each sample: the largest penetration over h, and how
         many of the contact's nodes touch the tool.  Penalty: the nodes that
         penetrate it, and their depth, at the sample's time.
+        ``method="segment"``: the nodes of the facets that carry pressure, and
+        the depth at the Gauss points (over the facet's h) and at the nodes.
         ``method="constraint"``: the nodes that the step's correction holds on
         the tool, and the depth left after the previous step's correction
         (round-off).
@@ -366,7 +368,7 @@ class Model:
             self.d[node, comp] = pr.at(self.t)
 
     def add_contact(self, tool, nodes, friction=0.0, penalty=None, name="punch",
-                    method="penalty"):
+                    method="penalty", facet_points=None):
         r"""Penalty (or kinematic) contact with Coulomb friction between a rigid
         ``tool`` and FE-type mesh ``nodes`` (:mod:`.contact`).
 
@@ -379,21 +381,31 @@ class Model:
             Coulomb coefficient :math:`\mu`.
         penalty : float, optional
             The factor :math:`\beta` of the penalty :math:`\beta(\lambda +
-            2\mu) A_I / h_I` per node (default 0.1).
+            2\mu) A_I / h_I` per node (default 0.1; ``"segment"``:
+            :math:`\beta(\lambda + 2\mu) / h_f` per unit area of a facet).
         name : str
             Key of :attr:`Result.contact_force`, :attr:`Result.tool_position`
             and :attr:`Result.contact_penetration`.
-        method : {"penalty", "constraint"}
-            Penalty springs (the default), or ``"constraint"``: the force that
-            puts each node on the tool at the end of its step (kinematic, like
-            LS-DYNA's rigid walls; lumped mass only, no ``penalty``): no
-            penetration and no spring in the stable step, for impacts whose
-            pressure would need a stiff spring (the Taylor bar).
+        method : {"penalty", "segment", "constraint"}
+            Penalty springs at the nodes (the default); ``"segment"`` (2D):
+            the penalty pressure and friction traction at ``facet_points``
+            Gauss points per contact facet (boundary edges with both nodes in
+            ``nodes``), integrated with the facet's linear functions, so that
+            the contact edge moves through a facet instead of jumping from
+            node to node (a coarse mesh's force no longer drops by a node's
+            share each time the outermost node leaves the tool); or
+            ``"constraint"``: the force that puts each node on the tool at the
+            end of its step (kinematic, like LS-DYNA's rigid walls; lumped
+            mass only, no ``penalty``): no penetration and no spring in the
+            stable step, for impacts whose pressure would need a stiff spring
+            (the Taylor bar).
+        facet_points : int, optional
+            Gauss points per facet of ``method="segment"`` (default 4).
         """
         from .contact import Contact
         if any(c.name == name for c in self.contacts):
             raise ValueError(f"add_contact: a contact named {name!r} exists already.")
-        ct = Contact(self, tool, nodes, friction, penalty, name, method)
+        ct = Contact(self, tool, nodes, friction, penalty, name, method, facet_points)
         self.contacts.append(ct)
         self._ritz = None
         return ct
@@ -656,6 +668,9 @@ class Model:
             ``dt``, as soon as ``dt`` exceeds the prediction (a ``dt`` above
             the new estimate stops the run).  ``None`` (or ``inf``): no
             prediction, estimates every ``reestimate_every`` steps only.
+            Either way a new estimate is also made once a ``"segment"``
+            contact's springs (which follow the facets' current lengths)
+            have grown by 5% since the last (:meth:`.Contact.stiffened`).
         energy_tolerance : float or None
             Stop with :class:`SimulationError` when the energy balance error
             exceeds it (once the energies are above round-off).
@@ -834,7 +849,8 @@ class Model:
                 # frequency proxies predict, a new estimate once it has fallen by
                 # reestimate_strain (.stable.StepFollower)
                 factor = follow.factor(self._omega) if follow.monitor else 1.0
-                if follow.due(factor, nstep, step, auto):
+                if follow.due(factor, nstep, step, auto) or any(
+                        ct.stiffened() for ct in self.contacts):
                     # warm re-estimates: a short Krylov space; theta + rho stays an
                     # upper bound of lambda_max, the step at most 0.5% smaller; the
                     # force of this step is the probe force at this state
