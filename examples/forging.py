@@ -19,7 +19,7 @@ Time scaling: the paper's 0.01 in/s would need about 1e8 explicit steps; the
 punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
 0.05 in of stroke and keeps it.  The run is quasi-static when the kinetic
 energy stays below 1% of the internal energy after the ramp and two speeds give
-the same force-stroke curve (``--speeds 25 40``); both are reported.
+the same force-stroke curve (``--speeds 40 25``); both are reported.
 
 Runs FE-only, driven on past the full stroke (``--fe-stroke``, 1.55 in: past the
 anvil, which no run reaches) until it fails: an element inverts
