@@ -75,6 +75,8 @@ DT_MIN = 0.01
 RECORD_EVERY = 20
 #: The full stroke (in): the figures "to the full stroke" of a run driven on.
 FULL_STROKE = 0.8
+#: Stroke (in) past which the energy balance is also reported on its own.
+SETTLED = 0.01
 #: The contact method (``Model.add_contact(method=...)``): the facet-integrated
 #: pressure, whose contact edge moves through a facet instead of jumping from
 #: node to node (nodal springs, ``"penalty"``, step the coarse mesh's force by
@@ -166,6 +168,10 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
         "steps": int(r.steps), "wall s": wall, "steps per s": r.steps / wall,
         "contact share of step time": ct.seconds / wall,
         "max energy balance error": float(r.energy["balance"][5:].max()),
+        # the first contact's energies are tiny, and its kink in the force a
+        # large share of them: the balance past it says more
+        f"max energy balance error past {SETTLED} in": (
+            float(r.energy["balance"][s > SETTLED].max()) if (s > SETTLED).any() else None),
         "max KE/IE after the ramp": float(ke_ie[after].max()) if after.any() else None,
         f"max KE/IE after the ramp, to {FULL_STROKE} in": (
             float(ke_ie[after & full].max()) if (after & full).any() else None),

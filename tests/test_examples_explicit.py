@@ -58,6 +58,8 @@ def test_forging_quick(tmp_path, monkeypatch):
     for run in (summary["fe"], summary["coupled"]):
         assert run["failure"] is None and abs(run["reached stroke in"] - 0.1) < 1e-6
         assert run["max energy balance error"] < 0.02
+        past = run[f"max energy balance error past {fg.SETTLED} in"]
+        assert 0 < past <= run["max energy balance error"] and past < 1e-4
         assert run["max penetration / h"] < 0.01
         assert run["max KE/IE after the ramp"] < 0.01
         assert run["max effective plastic strain"] > 0.05
