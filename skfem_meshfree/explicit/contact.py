@@ -329,12 +329,11 @@ class Contact:
                                  "of beta (lambda + 2 mu) A / h per node, or of beta "
                                  "(lambda + 2 mu) / h per unit area with 'segment').")
             mod = max(m.lam + 2 * m.mu for m in model.materials)
-            self.k = self.beta * mod * self.area / self.h
             if method == "segment":  # per unit area, per facet; the nodes' row sums
                 self._kp = self.beta * mod / self._hf
-                x = model.mesh.p[:, self.nodes].T + model.d[self.nodes]
-                self.k = np.zeros(len(self.nodes))
-                _facet_row_sums(x, self._fl, self._kp, self.k)
+                self.k = self._row_sums(model)
+            else:
+                self.k = self.beta * mod * self.area / self.h
         else:  # kinematic: no springs
             self.beta = None
             self.k = np.zeros(len(self.nodes))
@@ -403,10 +402,8 @@ class Contact:
                                           and 1 <= npts <= 16):
             raise ValueError(f"facet_points={npts!r} must be an integer in [1, 16] "
                              f"(Gauss points per facet; default {FACET_POINTS}).")
-        bf = mesh.boundary_facets()
-        inset = np.zeros(mesh.nvertices, dtype=bool)
-        inset[self.nodes] = True
-        bf = bf[inset[mesh.facets[:, bf]].all(axis=0)]
+        bf, _, own = _own_facets(mesh, self.nodes)
+        bf = bf[own]
         fv = mesh.facets[:, bf]
         for b in model.bases:  # the facets' linear interpolation is the surface for n = 1
             if hasattr(b, "particles") and b.order != 1 and \
@@ -532,9 +529,7 @@ class Contact:
         facet functions are nonnegative and sum to one; recomputed at the
         model's current displacements)."""
         if self.method == "segment":
-            x = model.mesh.p[:, self.nodes].T + model.d[self.nodes]
-            self.k = np.zeros(len(self.nodes))
-            _facet_row_sums(x, self._fl, self._kp, self.k)
+            self.k = self._row_sums(model)
         out = np.zeros_like(v)
         out[self.nodes] = self.k[:, None] * v[self.nodes]
         self._k_est = self.k.copy()
@@ -543,8 +538,17 @@ class Contact:
     def stiffened(self, tol=0.05):
         """Whether a node's spring has grown by more than ``tol`` since the
         last stable-step estimate (``"segment"``: the springs follow the
-        facets' current lengths), so that a new estimate is due."""
-        return bool(np.any(self.k > (1.0 + tol) * self._k_est))
+        facets' current lengths), so that a new estimate is due.  The other
+        methods' springs are fixed: never (checked once per step)."""
+        return self.method == "segment" and bool(np.any(self.k > (1.0 + tol) * self._k_est))
+
+    def _row_sums(self, model):
+        """``"segment"``: each node's row sum of the facet stiffness at the
+        model's current displacements."""
+        k = np.zeros(len(self.nodes))
+        _facet_row_sums(model.mesh.p[:, self.nodes].T + model.d[self.nodes], self._fl,
+                        self._kp, k)
+        return k
 
 
 def _checked_gap(tool, x):
@@ -645,6 +649,15 @@ def _segment_forces(x, xq, g, n, xq_prev, dtool, kp, w, hf, fl, N, mu, tt, fc, t
     return worst
 
 
+def _own_facets(mesh, nodes):
+    """The mesh's boundary facets, the node set as a mask over the vertices,
+    and which of those facets have every vertex in the set."""
+    bf = mesh.boundary_facets()
+    inset = np.zeros(mesh.nvertices, dtype=bool)
+    inset[nodes] = True
+    return bf, inset, inset[mesh.facets[:, bf]].all(axis=0)
+
+
 def _node_size_and_area(model, nodes):
     """Element size h_I (mean of sqrt[d](|element|) over the node's elements)
     and contact area A_I (half of each boundary facet at the node; in 2D a
@@ -666,12 +679,9 @@ def _node_size_and_area(model, nodes):
     if dim == 1:
         area[:] = 1.0
     else:
-        bf = mesh.boundary_facets()
         # the contact facets: boundary facets with every vertex in the node set
         # (all boundary facets at nodes that have none, e.g. a single node)
-        inset = np.zeros(mesh.nvertices, dtype=bool)
-        inset[nodes] = True
-        own = inset[mesh.facets[:, bf]].all(axis=0)
+        bf, inset, own = _own_facets(mesh, nodes)
         covered = np.zeros(mesh.nvertices, dtype=bool)
         covered[mesh.facets[:, bf[own]].ravel()] = True
         lone = inset & ~covered
