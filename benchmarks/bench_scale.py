@@ -15,6 +15,8 @@ bases on n^3 nodes against scikit-fem's Q1 hexahedral basis.
     python benchmarks/bench_scale.py --sizes 1e4 4e4 1.6e5 1e6 --hex 30 60
     python benchmarks/bench_scale.py --threads 1           # the single-core figures
     python benchmarks/bench_scale.py --code /tmp/old       # "before": an older checkout
+    python benchmarks/bench_scale.py --sizes 1e6 --repeat 3 --no-direct --compare /tmp/old
+                                        # before and after, each row's runs side by side
     python benchmarks/bench_scale.py --sizes 1e6 --models fe mf10 --repeat 3 --no-direct
                                                            # min of 3, interleaved
 
@@ -204,6 +206,21 @@ def min_of(reps):
     return r
 
 
+def print_ratios(rows):
+    """The coupled and meshfree rows' times against FE's at each size."""
+    by = {(r["nodes"], r["model"]): r for r in rows}
+    for nodes in sorted({r["nodes"] for r in rows}):
+        fe = by.get((nodes, "fe"))
+        for model in ("mf10", "mf"):
+            r = by.get((nodes, model))
+            if fe and r:
+                tot = lambda q: q["basis_s"] + q["asm_s"] + q["amg_s"]  # noqa: E731
+                print(f"{nodes:.3g} nodes, {model}: total (basis + asm + AMG-CG) "
+                      f"{tot(r) / tot(fe):.2f} x FE; basis + asm "
+                      f"{(r['basis_s'] + r['asm_s']) / (fe['basis_s'] + fe['asm_s']):.2f} x FE; "
+                      f"peak / resident {r['peak_mb'] / max(r['resident_mb'], 1):.2f}")
+
+
 def fit_exponent(n, t):
     """p of t ~ N^p (least squares in log-log), or None with fewer than 2 sizes."""
     if len(n) < 2:
@@ -231,10 +248,16 @@ def main():
     ap.add_argument("--code", default=None,
                     help="run the rows on another checkout of the package (its root), "
                          "e.g. a git worktree of an older commit, for before/after")
+    ap.add_argument("--compare", default=None, metavar="ROOT",
+                    help="also run every row on another checkout (its root), each "
+                         "right after this one's, and report both: before/after on a "
+                         "machine whose speed drifts within minutes")
     ap.add_argument("--row", nargs="*", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.repeat < 1:
         ap.error(f"--repeat {a.repeat}: use 1 or more")
+    if a.compare and a.code:
+        ap.error("--compare and --code: give one (--code runs all rows on one checkout)")
     if a.row:
         kind = a.row[0]
         if kind == "2d":
@@ -251,25 +274,37 @@ def main():
         env["PYTHONPATH"] = str(Path(a.code).resolve())
     if a.threads:
         env["SKFEM_MESHFREE_THREADS"] = env["NUMBA_NUM_THREADS"] = str(a.threads)
-    rows, runs = [], []
-    print("| nodes | model | basis s | asm s | direct s | AMG-CG s (its) | peak MB during "
-          "basis (resident after) | nnz/row | max nodal error |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    envs = {"": env}
+    if a.compare:
+        envs["compare"] = dict(env, PYTHONPATH=str(Path(a.compare).resolve()))
+    rows, runs, compare_rows = [], [], []
     for nodes in a.sizes:
-        reps = {model: [] for model in a.models}
+        reps = {(code, model): [] for code in envs for model in a.models}
         for _ in range(a.repeat):  # interleaved: fe, mf10, mf, fe, mf10, mf, ...
             for model in a.models:
-                r = _run_row(["2d", model, nodes, -1 if a.no_direct else a.direct_max], env)
-                reps[model].append(r)
-                runs.append(r)
-        for model in a.models:
-            r = min_of(reps[model])
-            rows.append(r)
+                for code, e in envs.items():  # with --compare: this one, then the other
+                    r = _run_row(["2d", model, nodes, -1 if a.no_direct else a.direct_max], e)
+                    if code:
+                        r["code"] = a.compare
+                    reps[code, model].append(r)
+                    runs.append(r)
+        for code in envs:
+            for model in a.models:
+                (compare_rows if code else rows).append(min_of(reps[code, model]))
+    for code, rr in (("", rows), (a.compare, compare_rows)):
+        if not rr:
+            continue
+        print(f"\n{'this checkout' if not code else code}, minimum of {a.repeat}:")
+        print("| nodes | model | basis s | asm s | direct s | AMG-CG s (its) | peak MB during "
+              "basis (resident after) | nnz/row | max nodal error |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for r in rr:
             d = f"{r['direct_s']:.2f}" if "direct_s" in r else "-"
-            print(f"| {r['nodes']:.3g} | {model} | {r['basis_s']:.2f} | {r['asm_s']:.2f} | "
+            print(f"| {r['nodes']:.3g} | {r['model']} | {r['basis_s']:.2f} | {r['asm_s']:.2f} | "
                   f"{d} | {r['amg_s']:.2f} ({r['amg_iterations']}) | {r['peak_mb']:.0f} "
                   f"({r['resident_mb']:.0f}) | {r['nnz_per_row']:.1f} | {r['error']:.2e} |",
                   flush=True)
+        print_ratios(rr)
     fits = {}
     for model in a.models:
         rr = [r for r in rows if r["model"] == model]
@@ -281,29 +316,25 @@ def main():
                          if k.startswith(model + "_") and v is not None)
         if line:
             print(f"{model}: {line}")
-    by = {(r["nodes"], r["model"]): r for r in rows}
-    for nodes in sorted({r["nodes"] for r in rows}):
-        fe = by.get((nodes, "fe"))
-        for model in ("mf10", "mf"):
-            r = by.get((nodes, model))
-            if fe and r:
-                tot = lambda q: q["basis_s"] + q["asm_s"] + q["amg_s"]  # noqa: E731
-                print(f"{nodes:.3g} nodes, {model}: total (basis + asm + AMG-CG) "
-                      f"{tot(r) / tot(fe):.2f} x FE; basis + asm "
-                      f"{(r['basis_s'] + r['asm_s']) / (fe['basis_s'] + fe['asm_s']):.2f} x FE; "
-                      f"peak / resident {r['peak_mb'] / max(r['resident_mb'], 1):.2f}")
     hexrows = []
     for n in a.hex:
         for model in ("fe", "mf"):
-            r = _run_row(["hex", model, n], env)
-            hexrows.append(r)
-            print(f"hex {r['nodes']} nodes {model}: basis {r['basis_s']:.2f} s, peak "
-                  f"{r['peak_mb']:.0f} MB, resident {r['resident_mb']:.0f} MB, "
-                  f"{r.get('nbfun', 0)} local functions", flush=True)
+            for code, e in envs.items():
+                r = _run_row(["hex", model, n], e)
+                if code:
+                    r["code"] = a.compare
+                hexrows.append(r)
+                print(f"hex {r['nodes']} nodes {model}{' (' + a.compare + ')' if code else ''}: "
+                      f"basis {r['basis_s']:.2f} s, peak {r['peak_mb']:.0f} MB, resident "
+                      f"{r['resident_mb']:.0f} MB, {r.get('nbfun', 0)} local functions",
+                      flush=True)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    out = dict(rows=rows, fits=fits, hex=hexrows, threads=a.threads,
+               cores=os.cpu_count(), repeat=a.repeat, runs=runs)
+    if a.compare:
+        out.update(compare=a.compare, compare_rows=compare_rows)
     with open(a.out, "w") as f:
-        json.dump(dict(rows=rows, fits=fits, hex=hexrows, threads=a.threads,
-                       cores=os.cpu_count(), repeat=a.repeat, runs=runs), f, indent=1)
+        json.dump(out, f, indent=1)
     print(f"wrote {a.out}")
 
 

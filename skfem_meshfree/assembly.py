@@ -64,7 +64,7 @@ from skfem.assembly.form.form import FormExtraParams
 from skfem.assembly.form.linear_form import LinearForm
 from skfem.element import DiscreteField
 
-from .layout import LayoutBasis, lower_bound, node_dofs, sort_run
+from .layout import LayoutBasis, lower_bound, sort_run
 
 logger = logging.getLogger(__name__)
 
@@ -382,13 +382,31 @@ def _contract(basis, D):
     lay = basis.layout
     out = np.zeros((len(indices), nc, nc))
     _accumulate(lay.loc_nodes, lay.counts, lay.V, lay.G, D, nc, indptr, indices, out)
-    rnode = np.repeat(np.arange(basis.mesh.nvertices), np.diff(indptr))
-    nd = basis.dofs.nodal_dofs
-    # blocks (cv, cu), cv outer: rows of component cv, columns of component cu
-    rows = np.repeat(node_dofs(nd, rnode).reshape(nc, -1), nc, axis=0).ravel()
-    cols = np.tile(node_dofs(nd, indices), nc)
-    data = np.transpose(out, (1, 2, 0)).ravel()
-    return np.array([rows, cols]), data, (basis.N, basis.N), None
+    nd = np.ascontiguousarray(np.asarray(basis.dofs.nodal_dofs).reshape(nc, -1),
+                              dtype=np.int64)
+    ij = np.empty((2, nc * nc * len(indices)), dtype=np.int64)
+    _pattern_dofs(indptr, indices, nd, ij)
+    data = np.transpose(out, (1, 2, 0)).ravel()  # a view for one component
+    return ij, data, (basis.N, basis.N), None
+
+
+@numba.njit(cache=True, nogil=True)
+def _pattern_dofs(indptr, indices, nd, ij):
+    """Rows and columns (DOFs) of the node-pair pattern's entries, written
+    into ``ij (2, ncomp^2 nnz)`` in blocks (cv, cu), cv outer: rows of
+    component cv, columns of component cu (``nd (ncomp, nnodes)``, the nodal
+    DOFs).  One pass, no temporaries (at 1e6 nodes the numpy version made
+    five arrays the size of the pattern)."""
+    nc = nd.shape[0]
+    nnz = len(indices)
+    for cv in range(nc):
+        for cu in range(nc):
+            base = (cv * nc + cu) * nnz
+            for r in range(len(indptr) - 1):
+                dr = nd[cv, r]
+                for p in range(indptr[r], indptr[r + 1]):
+                    ij[0, base + p] = dr
+                    ij[1, base + p] = nd[cu, indices[p]]
 
 
 def assemble_bilinear(form, basis, **kwargs):

@@ -128,6 +128,24 @@ def test_zone_topology_numbers_the_zone_entities_as_the_mesh_does(kind):
         top.positions(np.setdiff1d(np.arange(m.nelements), tind)[:1])
 
 
+def test_unique_edges_is_numpys_unique_of_the_edge_keys():
+    """The linear-time edge numbering (a counting sort by the low node)
+    gives np.unique's order and inverse, also for a node of many edges (its
+    own sort past 32) and for no edges."""
+    from skfem_meshfree.zones import unique_edges
+    rng = np.random.default_rng(3)
+    n = 60
+    a = np.concatenate([rng.integers(0, n, 4000), np.zeros(200, dtype=np.int64)])
+    b = np.concatenate([rng.integers(0, n, 4000), rng.integers(0, n, 200)])
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    e, inv = unique_edges(lo, hi, n)
+    u, ref = np.unique(lo * n + hi, return_inverse=True)
+    assert np.array_equal(e, np.array([u // n, u % n])) and np.array_equal(inv, ref.ravel())
+    assert (lo == 0).sum() > 32  # node 0's bucket took the sort
+    e0, inv0 = unique_edges(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 5)
+    assert e0.shape == (2, 0) and inv0.shape == (0,)
+
+
 @pytest.mark.parametrize("boundary", ["fe", "interface"])
 @pytest.mark.parametrize("kind", ["tri", "quad", "hex"])
 def test_a_zone_builds_no_facets_of_the_whole_mesh(kind, boundary):

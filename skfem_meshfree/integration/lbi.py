@@ -11,6 +11,7 @@ sides of an interface.
 
 Points and local coordinates point-major, ``(npoints, dim)``.
 """
+import numba
 import numpy as np
 from skfem.quadrature import get_quadrature
 
@@ -28,15 +29,34 @@ def _low_order_rule(mesh):
 
 
 def cell_entries(pieces, piece_of_point):
-    """Boundary entries of the smoothing cells ``piece_of_point`` (one piece each)."""
-    nf = pieces.face_ptr[1] - pieces.face_ptr[0]
-    nqb = pieces.xb.shape[1]
-    f = pieces.face_id.reshape(-1, nf)[piece_of_point]  # (npts, nf)
-    s = pieces.face_sign.reshape(-1, nf)[piece_of_point]
-    idx = (f[:, :, None] * nqb + np.arange(nqb)[None, None, :]).reshape(len(f), -1)
-    nw = (s[:, :, None, None] * pieces.nw[f]).reshape(len(f), nf * nqb, -1)
-    ptr = np.arange(len(f) + 1) * nf * nqb
-    return ptr, idx.ravel(), nw.reshape(-1, nw.shape[-1])
+    """Boundary entries of the smoothing cells ``piece_of_point`` (one piece
+    each): ``ptr``, ``idx`` (into the boundary points, sub-face by sub-face)
+    and the outward normals times weights ``nw (nentries, dim)``."""
+    nf = int(pieces.face_ptr[1] - pieces.face_ptr[0])
+    return _cell_entries(np.ascontiguousarray(pieces.face_id, dtype=np.int64),
+                         np.ascontiguousarray(pieces.face_sign, dtype=np.float64),
+                         np.ascontiguousarray(pieces.nw, dtype=np.float64),
+                         np.ascontiguousarray(piece_of_point, dtype=np.int64), nf)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cell_entries(face_id, face_sign, nw, piece, nf):
+    """:func:`cell_entries` for pieces of ``nf`` sub-faces each."""
+    npts, nqb, dim = len(piece), nw.shape[1], nw.shape[2]
+    n = npts * nf * nqb
+    ptr = np.arange(npts + 1) * (nf * nqb)
+    idx = np.empty(n, dtype=np.int64)
+    out = np.empty((n, dim))
+    for g in range(npts):
+        for j in range(nf):
+            f = face_id[piece[g] * nf + j]
+            s = face_sign[piece[g] * nf + j]
+            for q in range(nqb):
+                r = (g * nf + j) * nqb + q
+                idx[r] = f * nqb + q
+                for i in range(dim):
+                    out[r, i] = s * nw[f, q, i]
+    return ptr, idx, out
 
 
 def boundary_points(pieces):

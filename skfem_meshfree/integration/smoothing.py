@@ -226,6 +226,30 @@ def _sides_2d(p, t):
     return A, D, S
 
 
+@numba.njit(cache=True, nogil=True)
+def _side_points_2d(A, d, first, G, RA, RB):
+    """Quadrature of the distinct sides ``first`` (rows of :func:`_sides_2d`'s
+    ``A``, ``d``) by the segment rule ``G``: points ``A + G d``, normals times
+    weights ``rot(d) / len(G)`` and the reference points ``RA + G (RB - RA)``
+    of the side's place in its piece (row ``first % len(RA)``), each
+    ``(nsides, len(G), 2)``."""
+    ns, nq, nr = len(first), len(G), RA.shape[0]
+    X = np.empty((ns, nq, 2))
+    N = np.empty((ns, nq, 2))
+    R = np.empty((ns, nq, 2))
+    for s in range(ns):
+        f = first[s]
+        r = f % nr
+        n0, n1 = d[f, 1] / nq, -d[f, 0] / nq
+        for q in range(nq):
+            for i in range(2):
+                X[s, q, i] = A[f, i] + G[q] * d[f, i]
+                R[s, q, i] = RA[r, i] + G[q] * (RB[r, i] - RA[r, i])
+            N[s, q, 0] = n0
+            N[s, q, 1] = n1
+    return X, N, R
+
+
 def pieces_2d(mesh, tind, segment_points=2, topology=None):
     """The pieces of the 2D elements ``tind`` (triangles, quadrilaterals);
     ``topology``: a :class:`~skfem_meshfree.zones.ZoneTopology` holding
@@ -264,14 +288,9 @@ def pieces_2d(mesh, tind, segment_points=2, topology=None):
     # quadrature of the distinct sides only (straight lines of the reference
     # element map to the physical sides linearly in the parameter, for
     # triangles and bilinear quads, so the reference points follow the same rule)
-    Au, du = A[first], d[first]
-    X = Au[:, None, :] + G[None, :, None] * du[:, None, :]
-    N = np.broadcast_to((np.stack([du[:, 1], -du[:, 0]], -1) / len(G))[:, None, :],
-                        X.shape).copy()
-    loc = first % (nv * nf)
-    RAu, RBu = RA.reshape(-1, 2)[loc], RB.reshape(-1, 2)[loc]
-    R = RAu[:, None, :] + G[None, :, None] * (RBu - RAu)[:, None, :]
-    O = np.repeat(tind, nv * nf)[first]
+    X, N, R = _side_points_2d(A, d, np.ascontiguousarray(first, dtype=np.int64), G,
+                              RA.reshape(-1, 2), RB.reshape(-1, 2))
+    O = np.asarray(tind, dtype=np.int64)[first // (nv * nf)]
     elem = np.repeat(tind, nv)
     local = np.tile(np.arange(nv), ne)
     node = t.T.ravel()
@@ -314,31 +333,51 @@ def _edge_keys_2d(mesh, tind, topology=None):
     The facets are ``topology``'s (a :class:`~skfem_meshfree.zones.ZoneTopology`
     holding ``tind``, numbered in the mesh's order: the same keys) or, without
     one, the mesh's own."""
-    t = mesh.t[:, tind]
-    nv, ne = t.shape
+    t = np.ascontiguousarray(mesh.t[:, tind], dtype=np.int64)
     if topology is None:
         t2f = mesh.t2f[:, tind]
         fac = mesh.facets
     else:
         t2f = topology.t2f(tind)
         fac = topology.facets
-    for k in range(nv):
-        if not np.array_equal(np.sort(fac[:, t2f[k]], axis=0),
-                              np.sort(t[[k, (k + 1) % nv]], axis=0)):
-            return None
+    t2f = np.ascontiguousarray(t2f, dtype=np.int64)
+    fac = np.ascontiguousarray(fac, dtype=np.int64)
+    if not _facets_follow_cells(t, t2f, fac):
+        return None
     # the facets of these cells, numbered from 0 in ascending order (keys stay
     # small for a block of cells)
     lf, nfac = _compact_ids(t2f)
-    keys = []
-    e = np.arange(ne)
+    return _side_keys_2d(t, t2f, fac, np.ascontiguousarray(lf, dtype=np.int64), nfac)
+
+
+@numba.njit(cache=True, nogil=True)
+def _facets_follow_cells(t, t2f, fac):
+    """Whether facet ``t2f[k, e]`` has the nodes ``t[k, e]``, ``t[k+1, e]``
+    (in either order) for every cell ``e`` and vertex ``k`` (2D)."""
+    nv, ne = t.shape
+    for e in range(ne):
+        for k in range(nv):
+            a, b = t[k, e], t[(k + 1) % nv, e]
+            f0, f1 = fac[0, t2f[k, e]], fac[1, t2f[k, e]]
+            if not ((f0 == a and f1 == b) or (f0 == b and f1 == a)):
+                return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _side_keys_2d(t, t2f, fac, lf, nfac):
+    """The keys of :func:`_edge_keys_2d`, ``(4 nv, ne)``: rows ``4 k + j``."""
+    nv, ne = t.shape
+    keys = np.empty((4 * nv, ne), dtype=np.int64)
     for k in range(nv):
-        v = t[k]
-        fn, fp = t2f[k], t2f[(k - 1) % nv]
-        keys.append(2 * lf[k] + (fac[1, fn] == v))
-        keys.append(2 * lf[(k - 1) % nv] + (fac[1, fp] == v))
-        keys.append(2 * nfac + e * nv + k)
-        keys.append(2 * nfac + e * nv + (k - 1) % nv)
-    return np.stack(keys).astype(np.int64)
+        kp = (k - 1 + nv) % nv
+        for e in range(ne):
+            v = t[k, e]
+            keys[4 * k, e] = 2 * lf[k, e] + (1 if fac[1, t2f[k, e]] == v else 0)
+            keys[4 * k + 1, e] = 2 * lf[kp, e] + (1 if fac[1, t2f[kp, e]] == v else 0)
+            keys[4 * k + 2, e] = 2 * nfac + e * nv + k
+            keys[4 * k + 3, e] = 2 * nfac + e * nv + kp
+    return keys
 
 
 def _bilinear_face(C):
