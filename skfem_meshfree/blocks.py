@@ -27,7 +27,6 @@ other block is being written.
 Orientation: as :mod:`skfem_meshfree.layout` (scikit-fem's, cell-major).
 """
 import logging
-import mmap
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -46,28 +45,6 @@ logger = logging.getLogger(__name__)
 #: Cells per block, by dimension: about 1-2 million point-particle pairs each
 #: for n = 1, c = 2 (LBI), a few tens of MB.
 BLOCK_CELLS = {1: 65536, 2: 4096, 3: 256}
-
-
-def lazy_zeros(shape, dtype=np.float64):
-    """A zero-filled array in its own private anonymous memory map, whose pages
-    the operating system supplies zeroed on first write, in base-size (4 kB)
-    pages.
-
-    ``np.zeros`` does the same for large arrays but asks for transparent huge
-    pages (numpy's ``madvise``), whose first touch in a new process cost 2.0-4.8
-    ms per 2 MB page on the benchmark machine (a VM compacting memory for them)
-    against 1.1-1.3 ms for the same 2 MB in base pages: for a 1e6-node layout
-    (1.7 GB) that was 3.1-3.9 s of the fill's kernel time against 0.9-1.0 s
-    (2D, n = 1, c = 2, LBI).  Rows never written take no memory either way.
-    The map is released with the last array viewing it.  Where the platform has
-    no private anonymous maps (Windows), ``np.zeros``.
-    """
-    nbytes = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
-    flags = getattr(mmap, "MAP_PRIVATE", None), getattr(mmap, "MAP_ANONYMOUS", None)
-    if nbytes == 0 or None in flags:
-        return np.zeros(shape, dtype)
-    buf = mmap.mmap(-1, nbytes, flags=flags[0] | flags[1])
-    return np.frombuffer(buf, dtype=dtype).reshape(shape)
 
 
 def default_threads():
@@ -107,10 +84,10 @@ class _Growing:
         rows = max(rows, (3 * self.rows) // 2) if self.rows else max(2 * rows, rows + 8)
         if self.rows:
             logger.debug("layout grown from %d to %d local functions", self.rows, rows)
-        # zeroed pages from the OS on first write: unused rows cost nothing
-        new = (lazy_zeros((rows, self.ncells), np.int64),
-               lazy_zeros((rows, self.ncells, self.nq)),
-               lazy_zeros((rows, self.dim, self.ncells, self.nq)))
+        # np.zeros gets zeroed pages from the OS lazily: unused rows cost nothing
+        new = (np.zeros((rows, self.ncells), dtype=np.int64),
+               np.zeros((rows, self.ncells, self.nq)),
+               np.zeros((rows, self.dim, self.ncells, self.nq)))
         if self.rows:
             for a, b in zip(new, (self.loc_nodes, self.V, self.G)):
                 a[:self.rows] = b[:self.rows]

@@ -1,6 +1,5 @@
 """Bases built in blocks of cells (skfem_meshfree.blocks): the same shape
 functions as one block, bitwise the same with any number of threads."""
-import os
 import warnings
 
 import numpy as np
@@ -144,32 +143,6 @@ def test_unused_layout_rows_are_not_kept(monkeypatch):
     e = np.argmin(lay.counts)
     assert np.all(lay.V[lay.counts[e]:, e] == 0)
     assert np.all(lay.loc_nodes[lay.counts[e]:, e] == lay.loc_nodes[0, e])
-
-
-def _resident_bytes():
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-@pytest.mark.skipif(not os.path.exists("/proc/self/statm"),
-                    reason="resident memory is read from Linux's /proc/self/statm")
-def test_lazy_zeros_take_memory_only_where_written():
-    """The layout's buffers (blocks.lazy_zeros): zero, writable, of the asked
-    shape and dtype, and backed page by page on first write only: 1 GB asked,
-    one row of 8 MB written, at most a few tens of MB more resident."""
-    before = _resident_bytes()
-    a = blocks.lazy_zeros((128, 1 << 20), np.float64)
-    b = blocks.lazy_zeros((3, 5), np.int64)
-    assert a.shape == (128, 1 << 20) and a.dtype == np.float64 and a.flags.writeable
-    assert b.dtype == np.int64 and not b.any()
-    a[7] = 1.0
-    grown = _resident_bytes() - before
-    assert 8 << 20 <= grown < 40 << 20, grown
-    assert a[7].sum() == 1 << 20 and not a[6].any() and not a[100].any()
-    view = a[5:9]
-    del a
-    assert view[2].sum() == 1 << 20  # the map lives while a view of it does
-    assert blocks.lazy_zeros((0, 4)).shape == (0, 4)
 
 
 def test_layout_grows_while_threads_write_it(monkeypatch, caplog):

@@ -240,6 +240,55 @@ def test_pieces_2d_fallback_keys_give_the_same_pieces(kind, monkeypatch):
     assert np.allclose(a.xb[key], b.xb[keyb])
 
 
+@pytest.mark.parametrize("kind", ["quad", "tri", "hex"])
+def test_piece_kernels_equal_the_numpy_expressions(kind):
+    """The numba kernels of the LBI pieces (side points, side keys, cell
+    entries) against the numpy expressions they replaced: bitwise equal."""
+    import skfem_meshfree.integration.lbi as L
+    import skfem_meshfree.integration.smoothing as S
+    m = make_mesh(kind, 6 if kind != "hex" else 3, 0.2, 2)
+    tind = np.arange(1, m.nelements, 2)
+    P = S.zone_pieces(m, tind)
+    nv = m.t.shape[0]
+    piece = np.repeat(np.arange(len(tind)) * nv, nv) + np.tile(np.arange(nv), len(tind))
+    nf = P.face_ptr[1] - P.face_ptr[0]
+    nqb = P.xb.shape[1]
+    f = P.face_id.reshape(-1, nf)[piece]
+    sg = P.face_sign.reshape(-1, nf)[piece]
+    idx = (f[:, :, None] * nqb + np.arange(nqb)[None, None, :]).reshape(len(f), -1)
+    nw = (sg[:, :, None, None] * P.nw[f]).reshape(-1, P.nw.shape[-1])
+    ptr, idx2, nw2 = L.cell_entries(P, piece)
+    assert np.array_equal(ptr, np.arange(len(f) + 1) * nf * nqb)
+    assert np.array_equal(idx2, idx.ravel()) and np.array_equal(nw2, nw)
+    if kind == "hex":
+        return
+    G = S.segment_rule(2)
+    A, d, _ = S._sides_2d(np.ascontiguousarray(m.p), np.ascontiguousarray(m.t[:, tind]))
+    first = np.unique(np.random.default_rng(0).integers(0, len(A), 50))
+    RA, RB = np.random.default_rng(1).uniform(size=(2, nv * 4, 2))
+    X, N, R = S._side_points_2d(A, d, first, G, RA, RB)
+    Au, du = A[first], d[first]
+    assert np.array_equal(X, Au[:, None, :] + G[None, :, None] * du[:, None, :])
+    assert np.array_equal(N, np.broadcast_to(
+        (np.stack([du[:, 1], -du[:, 0]], -1) / len(G))[:, None, :], X.shape))
+    loc = first % len(RA)
+    assert np.array_equal(R, RA[loc][:, None, :] + G[None, :, None]
+                          * (RB[loc] - RA[loc])[:, None, :])
+    t, t2f, fac = m.t[:, tind], m.t2f[:, tind], m.facets
+    lf, nfac = S._compact_ids(t2f)
+    keys = []
+    for k in range(nv):
+        v, fn, fp = t[k], t2f[k], t2f[(k - 1) % nv]
+        keys += [2 * lf[k] + (fac[1, fn] == v), 2 * lf[(k - 1) % nv] + (fac[1, fp] == v),
+                 2 * nfac + np.arange(len(tind)) * nv + k,
+                 2 * nfac + np.arange(len(tind)) * nv + (k - 1) % nv]
+    assert np.array_equal(S._edge_keys_2d(m, tind), np.stack(keys))
+    bad = t2f.copy()
+    bad[0, 3] = bad[1, 3]  # a facet that is not the cell's edge (0, 1)
+    assert not S._facets_follow_cells(np.ascontiguousarray(t, dtype=np.int64), bad,
+                                      np.ascontiguousarray(fac, dtype=np.int64))
+
+
 def _smoothed_gradients_reference(npts, pptr, pidx, particles, pval, fptr, fnodes, fval,
                                   sptr, sidx, snw, vol, nnodes):
     """Two passes in plain Python, as the kernel was first written: the same
