@@ -123,7 +123,9 @@ def row_2d(model, nodes, direct_max, warm):
     t_asm = time.perf_counter() - t0
     D = m.boundary_nodes()
     A, b, x, I = skfem.condense(K, f, D=D)
-    out = dict(model=model, nodes=int(m.nvertices), dofs=int(K.shape[0]), basis_s=t_basis,
+    import skfem_meshfree
+    out = dict(model=model, package=str(Path(skfem_meshfree.__file__).parent),
+               nodes=int(m.nvertices), dofs=int(K.shape[0]), basis_s=t_basis,
                asm_s=t_asm, peak_mb=peak_mb, resident_mb=resident_mb,
                nnz_per_row=K.nnz / K.shape[0])
     exact = np.sin(np.pi * m.p[0]) * np.sin(np.pi * m.p[1])
@@ -176,7 +178,9 @@ def row_hex(model, n, warm):
         b = MeshfreeBasis(m, skfem.ElementHex1(), order=1, support=2.0)
     t_basis = time.perf_counter() - t0
     peak_mb = peak.stop() - base
-    out = dict(model=model, nodes=int(m.nvertices), basis_s=t_basis, peak_mb=peak_mb,
+    import skfem_meshfree
+    out = dict(model=model, package=str(Path(skfem_meshfree.__file__).parent),
+               nodes=int(m.nvertices), basis_s=t_basis, peak_mb=peak_mb,
                resident_mb=rss_mb() - base, nbfun=int(b.Nbfun))
     del b
     return out
@@ -270,19 +274,29 @@ def main():
     # one BLAS thread: OpenBLAS' own threads spin against ours and make AMG's
     # small dense and vector operations up to 10x slower on a busy machine
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
-    if a.code:
-        env["PYTHONPATH"] = str(Path(a.code).resolve())
+
+    def with_package(root):
+        """``env`` importing skfem_meshfree from checkout ``root`` (refused
+        unless it has one: Python skips a missing PYTHONPATH entry silently)."""
+        root = Path(root).resolve()
+        if not (root / "skfem_meshfree" / "__init__.py").exists():
+            ap.error(f"{root} holds no skfem_meshfree package; give a checkout's root")
+        return dict(env, PYTHONPATH=os.pathsep.join(
+            [str(root)] + [p for p in [env.get("PYTHONPATH")] if p]))
+
+    env = with_package(a.code or HERE.parent)
     if a.threads:
         env["SKFEM_MESHFREE_THREADS"] = env["NUMBA_NUM_THREADS"] = str(a.threads)
     envs = {"": env}
     if a.compare:
-        envs["compare"] = dict(env, PYTHONPATH=str(Path(a.compare).resolve()))
+        envs["compare"] = with_package(a.compare)
     rows, runs, compare_rows = [], [], []
     for nodes in a.sizes:
         reps = {(code, model): [] for code in envs for model in a.models}
-        for _ in range(a.repeat):  # interleaved: fe, mf10, mf, fe, mf10, mf, ...
+        for rep in range(a.repeat):  # interleaved: fe, mf10, mf, fe, mf10, mf, ...
             for model in a.models:
-                for code, e in envs.items():  # with --compare: this one, then the other
+                # with --compare: both checkouts, the one first that went second before
+                for code, e in list(envs.items())[::-1 if rep % 2 else 1]:
                     r = _run_row(["2d", model, nodes, -1 if a.no_direct else a.direct_max], e)
                     if code:
                         r["code"] = a.compare
@@ -294,7 +308,7 @@ def main():
     for code, rr in (("", rows), (a.compare, compare_rows)):
         if not rr:
             continue
-        print(f"\n{'this checkout' if not code else code}, minimum of {a.repeat}:")
+        print(f"\n{code or a.code or 'this checkout'}, minimum of {a.repeat}:")
         print("| nodes | model | basis s | asm s | direct s | AMG-CG s (its) | peak MB during "
               "basis (resident after) | nnz/row | max nodal error |")
         print("|---|---|---|---|---|---|---|---|---|")
@@ -305,6 +319,14 @@ def main():
                   f"({r['resident_mb']:.0f}) | {r['nnz_per_row']:.1f} | {r['error']:.2e} |",
                   flush=True)
         print_ratios(rr)
+    if a.compare:  # FE does not depend on the checkout: the lower FE minimum for both
+        pooled = [min((q for q in rows + compare_rows if q["model"] == "fe"
+                       and q["nodes"] == nodes), key=lambda q: q["basis_s"] + q["asm_s"]
+                      + q["amg_s"]) for nodes in sorted({q["nodes"] for q in rows})
+                  if "fe" in a.models]
+        for code, rr in (("", rows), (a.compare, compare_rows)):
+            print(f"\n{code or 'this checkout'} against the lower FE minimum of both series:")
+            print_ratios(pooled + [q for q in rr if q["model"] != "fe"])
     fits = {}
     for model in a.models:
         rr = [r for r in rows if r["model"] == model]
@@ -317,9 +339,9 @@ def main():
         if line:
             print(f"{model}: {line}")
     hexrows = []
-    for n in a.hex:
-        for model in ("fe", "mf"):
-            for code, e in envs.items():
+    for i, n in enumerate(a.hex):
+        for j, model in enumerate(("fe", "mf")):
+            for code, e in list(envs.items())[::-1 if (i + j) % 2 else 1]:
                 r = _run_row(["hex", model, n], e)
                 if code:
                     r["code"] = a.compare
@@ -332,7 +354,13 @@ def main():
     out = dict(rows=rows, fits=fits, hex=hexrows, threads=a.threads,
                cores=os.cpu_count(), repeat=a.repeat, runs=runs)
     if a.compare:
-        out.update(compare=a.compare, compare_rows=compare_rows)
+        compare_fits = {}
+        for model in a.models:
+            rr = [r for r in compare_rows if r["model"] == model]
+            for key in ("basis_s", "asm_s", "amg_s"):
+                compare_fits[f"{model}_{key}"] = fit_exponent([r["nodes"] for r in rr],
+                                                              [r[key] for r in rr])
+        out.update(compare=a.compare, compare_rows=compare_rows, compare_fits=compare_fits)
     with open(a.out, "w") as f:
         json.dump(out, f, indent=1)
     print(f"wrote {a.out}")

@@ -382,8 +382,11 @@ def _contract(basis, D):
     lay = basis.layout
     out = np.zeros((len(indices), nc, nc))
     _accumulate(lay.loc_nodes, lay.counts, lay.V, lay.G, D, nc, indptr, indices, out)
-    nd = np.ascontiguousarray(np.asarray(basis.dofs.nodal_dofs).reshape(nc, -1),
-                              dtype=np.int64)
+    nd = np.ascontiguousarray(basis.dofs.nodal_dofs, dtype=np.int64)
+    if nd.shape != (nc, basis.mesh.nvertices):
+        raise NotImplementedError(
+            f"the meshfree fast path needs one DOF per component and node (nodal DOFs "
+            f"{nd.shape}, expected {(nc, basis.mesh.nvertices)}).")
     ij = np.empty((2, nc * nc * len(indices)), dtype=np.int64)
     _pattern_dofs(indptr, indices, nd, ij)
     data = np.transpose(out, (1, 2, 0)).ravel()  # a view for one component

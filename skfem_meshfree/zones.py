@@ -109,8 +109,9 @@ def unique_edges(lo, hi, nnodes):
     """The distinct edges of the pairs ``lo[i] <= hi[i]`` (node numbers below
     ``nnodes``), in lexicographic order, and each pair's edge: what
     ``np.unique(lo * nnodes + hi, return_inverse=True)`` gives, as ``(2,
-    nedges)`` nodes and the inverse, in linear time (0.95 s of sorting for the
-    4e6 edge sides of a 1e6-node quadrilateral mesh, against 0.1 s here).
+    nedges)`` nodes and the inverse, in linear time (for the 4e6 edge sides of
+    a 1e6-node quadrilateral mesh 0.25 s here against 0.83 s for
+    ``np.unique``).  Node numbers outside ``[0, nnodes)`` raise ValueError.
 
     Examples
     --------
@@ -119,8 +120,15 @@ def unique_edges(lo, hi, nnodes):
     >>> e.tolist(), inv.tolist()
     ([[0, 0, 1], [1, 3, 2]], [2, 1, 0, 2])
     """
-    return _unique_edges(np.ascontiguousarray(lo, dtype=np.int64),
-                         np.ascontiguousarray(hi, dtype=np.int64), int(nnodes))
+    lo = np.ascontiguousarray(lo, dtype=np.int64)
+    hi = np.ascontiguousarray(hi, dtype=np.int64)
+    if lo.shape != hi.shape or lo.ndim != 1:
+        raise ValueError(f"unique_edges: lo and hi must be 1D of one length; got shapes "
+                         f"{lo.shape} and {hi.shape}.")
+    if lo.size and (min(lo.min(), hi.min()) < 0 or max(lo.max(), hi.max()) >= nnodes):
+        raise ValueError(f"unique_edges: node numbers must lie in [0, {int(nnodes)}); got "
+                         f"{int(min(lo.min(), hi.min()))} to {int(max(lo.max(), hi.max()))}.")
+    return _unique_edges(lo, hi, int(nnodes))
 
 
 class ZoneTopology:

@@ -144,6 +144,8 @@ def test_unique_edges_is_numpys_unique_of_the_edge_keys():
     assert (lo == 0).sum() > 32  # node 0's bucket took the sort
     e0, inv0 = unique_edges(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 5)
     assert e0.shape == (2, 0) and inv0.shape == (0,)
+    with pytest.raises(ValueError, match=r"node numbers must lie in \[0, 60\)"):
+        unique_edges(lo, hi + 1, n)
 
 
 @pytest.mark.parametrize("boundary", ["fe", "interface"])
