@@ -190,11 +190,11 @@ def check_bilinear(form, basis, D, wdict, seed=0):
     return True, ""
 
 
-@numba.njit(cache=True)
-def _pattern(loc_nodes, counts, nnodes):
-    """Node-pair sparsity pattern (CSR) of the cells' local functions."""
+@numba.njit(cache=True, nogil=True)
+def _incidence(loc_nodes, counts, nnodes):
+    """Node -> cells incidence of the cells' local functions, CSR: ``cells[
+    cnt[n]:cnt[n+1]]`` (ascending) are the cells that hold node ``n``."""
     nb, nt = loc_nodes.shape
-    # node -> cells incidence
     cnt = np.zeros(nnodes + 1, dtype=np.int64)
     for e in range(nt):
         for k in range(counts[e]):
@@ -202,17 +202,23 @@ def _pattern(loc_nodes, counts, nnodes):
     for i in range(nnodes):
         cnt[i + 1] += cnt[i]
     cells = np.empty(cnt[nnodes], dtype=np.int64)
-    fill = np.empty(nnodes, dtype=np.int64)
-    for i in range(nnodes):
-        fill[i] = cnt[i]
+    fill = cnt[:-1].copy()
     for e in range(nt):
         for k in range(counts[e]):
             n = loc_nodes[k, e]
             cells[fill[n]] = e
             fill[n] += 1
-    mark = np.full(nnodes, -1, dtype=np.int64)
-    indptr = np.zeros(nnodes + 1, dtype=np.int64)
-    for r in range(nnodes):
+    return cnt, cells
+
+
+@numba.njit(cache=True, nogil=True)
+def _pattern_rows(loc_nodes, counts, cnt, cells, rlo, rhi, indptr, indices):
+    """Rows ``rlo:rhi`` of the node-pair pattern: without ``indices`` (an
+    empty array) each row's count into ``indptr[r + 1]``; with it, the row's
+    nodes, ascending, into ``indices[indptr[r]:indptr[r + 1]]``."""
+    fill = len(indices) > 0
+    mark = np.full(len(cnt) - 1, -1, dtype=np.int64)
+    for r in range(rlo, rhi):
         c = 0
         for p in range(cnt[r], cnt[r + 1]):
             e = cells[p]
@@ -220,22 +226,43 @@ def _pattern(loc_nodes, counts, nnodes):
                 n = loc_nodes[k, e]
                 if mark[n] != r:
                     mark[n] = r
+                    if fill:
+                        indices[indptr[r] + c] = n
                     c += 1
-        indptr[r + 1] = indptr[r] + c
-    indices = np.empty(indptr[nnodes], dtype=np.int64)
-    for i in range(nnodes):
-        mark[i] = -1
-    for r in range(nnodes):
-        pos = indptr[r]
-        for p in range(cnt[r], cnt[r + 1]):
-            e = cells[p]
-            for k in range(counts[e]):
-                n = loc_nodes[k, e]
-                if mark[n] != r:
-                    mark[n] = r
-                    indices[pos] = n
-                    pos += 1
-        sort_run(indices, indptr[r], indptr[r + 1])
+        if fill:
+            sort_run(indices, indptr[r], indptr[r] + c)
+        else:
+            indptr[r + 1] = c
+
+
+def _pattern(loc_nodes, counts, nnodes, threads=None):
+    """Node-pair sparsity pattern (CSR) of the cells' local functions, each
+    row's nodes ascending: two passes over ranges of rows (of about equal
+    incidence), one per thread; the result does not depend on the threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .blocks import default_threads
+    cnt, cells = _incidence(loc_nodes, counts, nnodes)
+    threads = max(1, default_threads() if threads is None else int(threads))
+    cuts = np.searchsorted(cnt, np.linspace(0, cnt[-1], threads + 1)[1:-1])
+    bounds = [(lo, hi) for lo, hi in zip([0, *cuts.tolist()], [*cuts.tolist(), nnodes])
+              if hi > lo]
+    indptr = np.zeros(nnodes + 1, dtype=np.int64)
+
+    def each(indices):
+        if len(bounds) == 1:
+            _pattern_rows(loc_nodes, counts, cnt, cells, 0, nnodes, indptr, indices)
+            return
+        with ThreadPoolExecutor(max_workers=len(bounds)) as pool:
+            for f in [pool.submit(_pattern_rows, loc_nodes, counts, cnt, cells, lo, hi,
+                                  indptr, indices) for lo, hi in bounds]:
+                f.result()
+
+    each(np.zeros(0, dtype=np.int64))  # the row counts
+    np.cumsum(indptr, out=indptr)
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    if len(indices):
+        each(indices)
     return indptr, indices
 
 

@@ -100,6 +100,28 @@ def test_contraction_by_row_ranges_in_threads_is_the_one_thread_sum(ncomp):
         assert np.array_equal(run(threads), ref)
 
 
+@pytest.mark.parametrize("kind", ["quad", "tri", "hex"])
+def test_node_pattern_is_the_cells_connectivity_with_any_threads(kind):
+    """The node-pair pattern (rows in ranges, one per thread) is the sparsity of
+    C^T C, C the cells' incidence of their local functions, each row ascending,
+    with 1, 2, 3 or more threads than rows ranges can use."""
+    import scipy.sparse as sp
+
+    from skfem_meshfree import assembly as A
+    m = make_mesh(kind, 8 if kind != "hex" else 4, 0.2)
+    zone = np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0]
+    b = MeshfreeBasis(m, element_for(kind), elements=zone)
+    lay = b.layout
+    rows = np.repeat(np.arange(lay.ncells), lay.counts)
+    cols = np.concatenate([lay.loc_nodes[:c, e] for e, c in enumerate(lay.counts)])
+    C = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(lay.ncells, m.nvertices))
+    ref = (C.T @ C).tocsr()
+    ref.sort_indices()
+    for threads in (1, 2, 3, 64):
+        indptr, indices = A._pattern(lay.loc_nodes, lay.counts, m.nvertices, threads=threads)
+        assert np.array_equal(indptr, ref.indptr) and np.array_equal(indices, ref.indices)
+
+
 def test_contraction_does_not_depend_on_the_order_of_a_cells_functions():
     """The kernel walks a pattern row where a cell's columns ascend (the
     layout's unions do) and bisects it where they do not: the same matrix to
