@@ -235,6 +235,14 @@ def _pattern_rows(loc_nodes, counts, cnt, cells, rlo, rhi, indptr, indices):
             indptr[r + 1] = c
 
 
+def row_ranges(ptr, parts):
+    """At most ``parts`` nonempty ranges ``(lo, hi)`` of the rows of the CSR
+    pointer ``ptr``, of about equal entries each, in order."""
+    nrows = len(ptr) - 1
+    cuts = np.searchsorted(ptr, np.linspace(0, ptr[-1], parts + 1)[1:-1]).tolist()
+    return [(lo, hi) for lo, hi in zip([0, *cuts], [*cuts, nrows]) if hi > lo]
+
+
 def _pattern(loc_nodes, counts, nnodes, threads=None):
     """Node-pair sparsity pattern (CSR) of the cells' local functions, each
     row's nodes ascending: two passes over ranges of rows (of about equal
@@ -244,9 +252,7 @@ def _pattern(loc_nodes, counts, nnodes, threads=None):
     from .blocks import default_threads
     cnt, cells = _incidence(loc_nodes, counts, nnodes)
     threads = max(1, default_threads() if threads is None else int(threads))
-    cuts = np.searchsorted(cnt, np.linspace(0, cnt[-1], threads + 1)[1:-1])
-    bounds = [(lo, hi) for lo, hi in zip([0, *cuts.tolist()], [*cuts.tolist(), nnodes])
-              if hi > lo]
+    bounds = row_ranges(cnt, threads)
     indptr = np.zeros(nnodes + 1, dtype=np.int64)
 
     def each(indices):
@@ -369,14 +375,12 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out, threads
     if threads == 1 or nt < 2 * threads:
         _accumulate_rows(*args, np.arange(nt), 0, nrows)
         return
-    cuts = np.searchsorted(indptr, np.linspace(0, indptr[-1], threads + 1)[1:-1])
-    rcuts = [0, *[int(c) for c in cuts], nrows]
     # padding repeats a cell's first node, so these are the cells' node ranges
     cmin, cmax = loc_nodes.min(axis=0), loc_nodes.max(axis=0)
     with ThreadPoolExecutor(max_workers=threads) as pool:
         futs = [pool.submit(_accumulate_rows, *args,
                             np.flatnonzero((cmax >= lo) & (cmin < hi)), lo, hi)
-                for lo, hi in zip(rcuts[:-1], rcuts[1:]) if hi > lo]
+                for lo, hi in row_ranges(indptr, threads)]
         for f in futs:
             f.result()
 
