@@ -28,6 +28,11 @@ basis is a :class:`~skfem_meshfree.layout.LayoutBasis` (a
 :class:`~skfem_meshfree.MeshfreeBasis` or
 :class:`~skfem_meshfree.MeshfreeFacetBasis`; test basis the same or omitted,
 real dtype) goes here; every other call goes to scikit-fem unchanged.
+``BilinearForm.coo_data`` (what ``asm`` calls) and ``BilinearForm.assemble``
+are wrapped too, so that they return the fast path's block itself, a
+:class:`~skfem_meshfree.coo.PatternCOO`: its CSR matrix comes straight from the
+pattern, and ``asm(form, [fe_basis, mf_basis])`` adds the blocks' CSR matrices
+instead of stacking and re-sorting their triplets (:mod:`skfem_meshfree.coo`).
 ``set_fast_assembly(False)`` switches it off (the generic path gives the same
 matrix to round-off; a test checks it).  Forms must use ``u``, ``grad(u)``
 (and helpers built on them, ``div``, ``sym_grad``, ...): a form that reads
@@ -47,7 +52,8 @@ Guards of the dispatch:
   come from the generic path: the fast path has no per-cell matrices.
   (``form.coo_data``, the alias that ``asm`` calls, keeps the fast path.)
 - *scikit-fem's private API* it relies on (``BilinearForm._assemble``'s
-  signature and return value, ``Form._normalize_asm_kwargs``,
+  signature and return value, ``COOData``'s fields and ``Form.coo_data``,
+  ``Form._normalize_asm_kwargs``,
   ``FormExtraParams``, ``DiscreteField(value, grad)``) is pinned to
   ``scikit-fem>=12,<13`` and checked by ``tests/test_dispatch.py``.
 """
@@ -64,6 +70,7 @@ from skfem.assembly.form.form import FormExtraParams
 from skfem.assembly.form.linear_form import LinearForm
 from skfem.element import DiscreteField
 
+from .coo import PatternCOO
 from .layout import LayoutBasis, lower_bound, sort_run
 
 logger = logging.getLogger(__name__)
@@ -407,7 +414,8 @@ def _parameters(form, basis, kwargs):
 
 
 def _contract(basis, D):
-    """COO triplets of the contraction of ``D`` with the basis' functions."""
+    """The contraction of ``D`` with the basis' functions, as a
+    :class:`~skfem_meshfree.coo.PatternCOO` on the node-pair pattern."""
     indptr, indices = node_pattern(basis)
     nc = basis.ncomp
     lay = basis.layout
@@ -418,29 +426,7 @@ def _contract(basis, D):
         raise NotImplementedError(
             f"the meshfree fast path needs one DOF per component and node (nodal DOFs "
             f"{nd.shape}, expected {(nc, basis.mesh.nvertices)}).")
-    ij = np.empty((2, nc * nc * len(indices)), dtype=np.int64)
-    _pattern_dofs(indptr, indices, nd, ij)
-    data = np.transpose(out, (1, 2, 0)).ravel()  # a view for one component
-    return ij, data, (basis.N, basis.N), None
-
-
-@numba.njit(cache=True, nogil=True)
-def _pattern_dofs(indptr, indices, nd, ij):
-    """Rows and columns (DOFs) of the node-pair pattern's entries, written
-    into ``ij (2, ncomp^2 nnz)`` in blocks (cv, cu), cv outer: rows of
-    component cv, columns of component cu (``nd (ncomp, nnodes)``, the nodal
-    DOFs).  One pass, no temporaries (at 1e6 nodes the numpy version made
-    five arrays the size of the pattern)."""
-    nc = nd.shape[0]
-    nnz = len(indices)
-    for cv in range(nc):
-        for cu in range(nc):
-            base = (cv * nc + cu) * nnz
-            for r in range(len(indptr) - 1):
-                dr = nd[cv, r]
-                for p in range(indptr[r], indptr[r + 1]):
-                    ij[0, base + p] = dr
-                    ij[1, base + p] = nd[cu, indices[p]]
+    return PatternCOO(indptr, indices, out, nd, (basis.N, basis.N))
 
 
 def assemble_bilinear(form, basis, **kwargs):
@@ -451,7 +437,7 @@ def assemble_bilinear(form, basis, **kwargs):
     checks: ``asm`` goes through the guarded dispatch (module docstring).
     """
     wdict = _parameters(form, basis, kwargs)
-    return _contract(basis, jet_matrix(form, basis, wdict))
+    return _contract(basis, jet_matrix(form, basis, wdict)).astuple() + (None,)
 
 
 # -- the dispatch ---------------------------------------------------------------
@@ -587,13 +573,21 @@ _generic_assemble = getattr(BilinearForm._assemble, "__wrapped__", BilinearForm.
 _generic_elemental = getattr(BilinearForm.elemental, "__wrapped__", BilinearForm.elemental)
 
 
+def _fast_block(form, ubasis, vbasis, kwargs):
+    """The fast path's :class:`~skfem_meshfree.coo.PatternCOO` where it applies
+    (a LayoutBasis, test basis the same or omitted, real dtype, a bilinear
+    form), else ``None``."""
+    if (isinstance(ubasis, LayoutBasis) and _STATE["enabled"]
+            and (vbasis is None or vbasis is ubasis) and np.dtype(form.dtype) == np.float64):
+        return _fast(form, ubasis, kwargs)
+    return None
+
+
 def _assemble(self, ubasis, vbasis=None, **kwargs):
     if isinstance(ubasis, LayoutBasis):
-        if (_STATE["enabled"] and (vbasis is None or vbasis is ubasis)
-                and np.dtype(self.dtype) == np.float64):
-            out = _fast(self, ubasis, kwargs)
-            if out is not None:
-                return out
+        out = _fast_block(self, ubasis, vbasis, kwargs)
+        if out is not None:
+            return out.astuple() + (None,)
         return _generic(self, ubasis, vbasis, kwargs)
     try:
         return _generic_assemble(self, ubasis, vbasis, **kwargs)
@@ -601,6 +595,19 @@ def _assemble(self, ubasis, vbasis=None, **kwargs):
         if vbasis is not None:  # an FE trial basis with a meshfree test basis
             _raise_if_missing_derivatives(exc, self, ubasis, vbasis, kwargs)
         raise
+
+
+def _coo_data(self, *args, **kwargs):
+    if args and isinstance(args[0], LayoutBasis):
+        ubasis, vbasis = args[0], (args[1] if len(args) > 1 else None)
+        out = _fast_block(self, ubasis, vbasis, kwargs)
+        return out if out is not None else COOData(*_generic(self, ubasis, vbasis, kwargs))
+    return COOData(*self._assemble(*args, **kwargs))
+
+
+def _assemble_matrix(self, *args, **kwargs):
+    assert self.form is not None
+    return _coo_data(self, *args, **kwargs).tocsr()
 
 
 def _elemental(self, *args, **kwargs):
@@ -617,6 +624,14 @@ _elemental.__doc__ = ((_generic_elemental.__doc__ or "")
 _elemental.__wrapped__ = _generic_elemental
 BilinearForm._assemble = _assemble
 BilinearForm.elemental = _elemental
+# the COO block itself (a PatternCOO, summed as CSR: skfem_meshfree.coo) for
+# what ``asm`` and ``form.assemble`` call
+_generic_coo_data = getattr(BilinearForm.coo_data, "__wrapped__", BilinearForm.coo_data)
+_generic_matrix = getattr(BilinearForm.assemble, "__wrapped__", BilinearForm.assemble)
+_coo_data.__doc__, _coo_data.__wrapped__ = _generic_coo_data.__doc__, _generic_coo_data
+_assemble_matrix.__doc__, _assemble_matrix.__wrapped__ = _generic_matrix.__doc__, _generic_matrix
+BilinearForm.coo_data = _coo_data
+BilinearForm.assemble = _assemble_matrix
 
 
 # -- linear forms ------------------------------------------------------------------

@@ -95,6 +95,16 @@ def test_scikit_fem_private_signature_is_what_the_dispatch_expects():
     assert "coo_data" in inspect.getsource(skfem.asm)
     assert "self._assemble(" in inspect.getsource(Form.coo_data)
     assert BilinearForm.elemental.__wrapped__ is Form.elemental
+    # coo_data and assemble are wrapped to return the fast path's PatternCOO;
+    # asm's default ``to`` sums the blocks (``sum``: 0 + first + ...) and asks
+    # for ``todefault()``, which is where a COOSum adds CSR matrices
+    assert BilinearForm.coo_data.__wrapped__ is Form.coo_data
+    gen_matrix = BilinearForm.assemble.__wrapped__
+    assert gen_matrix.__qualname__ == "BilinearForm.assemble"
+    assert "COOData._assemble_scipy_csr(*self._assemble(" in inspect.getsource(gen_matrix)
+    to = inspect.signature(skfem.asm).parameters["to"].default
+    assert "sum(" in inspect.getsource(to) and "todefault()" in inspect.getsource(to)
+    assert "self.__add__(other)" in inspect.getsource(COOData.__radd__)
 
 
 def test_asm_takes_the_fast_path_and_checks_once_per_form_and_basis():
