@@ -2,7 +2,7 @@
 
 Run ``python benchmarks/bench_explicit.py`` (``--steps`` per timing).  Prints the
 figures and writes ``benchmarks/results/explicit.json``.  One process, one core
-for the kernels (numba, no threads), same mesh for every model: 80 x 60 quads
+for the kernels (numba; set ``SKFEM_MESHFREE_THREADS=1``), same mesh for every model: 80 x 60 quads
 of the forging block (2.0 x 1.5 in), plane strain, J2 (Hencky, perfect
 plasticity, F-bar), lumped mass, the top pressed down at 10 in/s so that the
 material yields under it.
@@ -20,6 +20,11 @@ material yields under it.
    numpy, every step: time per step and the ratio.
 5. The stable-step estimate (Lanczos): products with K per estimate, and its
    cost in steps.
+6. Threads: the all-in step of FE-only and coupled with one thread and with
+   all (``SKFEM_MESHFREE_THREADS``, default all cores), alternately, min of 3
+   each, and the speed-up (the states are the same to the last bit).
+
+Items 1-5 run with one thread.
 
 ``--taylor`` runs the 3D section instead (issue 12): the Taylor bar of
 ``examples/taylor_bar.py`` (hexahedra, J2 with linear hardening, F-bar,
@@ -71,18 +76,45 @@ def make(kind, nx=80, ny=60):
     return m, bases, model
 
 
-def step_cost(kind, steps):
-    m, bases, model = make(kind)
+def all_in(model, steps):
+    """Seconds per step of ``Model.run`` (the difference of a run of ``steps``
+    and one of ``2 steps`` cancels the fixed cost of a run), and the steps."""
     model.run(200 * 2e-7, progress=False, reestimate_every=10 ** 9, energy_tolerance=None)
     dt = r_dt(model)
     walls = []
-    for n in (steps, 2 * steps):  # the difference cancels the fixed cost of a run
+    for n in (steps, 2 * steps):
         t0 = time.perf_counter()
         r = model.run(model.t + n * dt, dt=dt, progress=False, reestimate_every=10 ** 9,
                       reestimate_strain=np.inf, record_every=10 ** 9, energy_tolerance=None)
         walls.append(time.perf_counter() - t0)
-    wall = (walls[1] - walls[0]) / steps * r.steps / 2  # seconds for r.steps / 2 steps
-    r.steps = r.steps // 2
+    return (walls[1] - walls[0]) / steps * r.steps / 2 / (r.steps // 2), r.steps // 2
+
+
+def thread_speedup(kind, steps, reps=3):
+    """All-in seconds per step with one thread and with all
+    (``SKFEM_MESHFREE_THREADS``), alternately, ``reps`` times each: the
+    minima and their ratio (the states are the same to the last bit)."""
+    from skfem_meshfree.blocks import default_threads
+    env = os.environ.get("SKFEM_MESHFREE_THREADS")
+    n = default_threads()
+    best = {1: np.inf, n: np.inf}
+    try:
+        for _ in range(reps):
+            for k in (1, n):
+                os.environ["SKFEM_MESHFREE_THREADS"] = str(k)
+                best[k] = min(best[k], all_in(make(kind)[2], steps)[0])
+    finally:
+        if env is None:
+            os.environ.pop("SKFEM_MESHFREE_THREADS", None)
+        else:
+            os.environ["SKFEM_MESHFREE_THREADS"] = env
+    return {"threads": n, "s per step, 1 thread": best[1], f"s per step, {n} threads": best[n],
+            "speed-up": best[1] / best[n]}
+
+
+def step_cost(kind, steps):
+    m, bases, model = make(kind)
+    per, nsteps = all_in(model, steps)
     npts = sum(t.npoints for t in model.tables)
     # the kernel alone, same state
     f = np.zeros((model.nnodes, 2))
@@ -100,12 +132,12 @@ def step_cost(kind, steps):
                                                                model.vm))
     nbytes += 2 * model.d.nbytes  # d read, f written
     plastic = float(np.mean(np.concatenate([h[:, 6] for h in model.hist]) > 0))
-    return {"points": npts, "steps": r.steps, "s per step": wall / r.steps,
-            "us per point per step (all-in)": wall / r.steps / npts * 1e6,
+    return {"points": npts, "steps": nsteps, "s per step": per,
+            "us per point per step (all-in)": per / npts * 1e6,
             "us per point per step (kernel)": kern / npts * 1e6,
-            "python overhead per step (us)": (wall / r.steps - kern) * 1e6,
+            "python overhead per step (us)": (per - kern) * 1e6,
             "kernel bytes per step": nbytes, "plastic fraction of points": plastic,
-            "stable estimate": model_lanczos_cost(model, wall / r.steps)}
+            "stable estimate": model_lanczos_cost(model, per)}
 
 
 def r_dt(model):
@@ -204,9 +236,18 @@ def skfem_way(steps):
 
 def main(steps=300, baseline_steps=20):
     bw = bandwidth()
-    fe = step_cost("fe", steps)
-    co = step_cost("coupled", steps)
+    env = os.environ.get("SKFEM_MESHFREE_THREADS")
+    os.environ["SKFEM_MESHFREE_THREADS"] = "1"  # the one-core figures
+    try:
+        fe = step_cost("fe", steps)
+        co = step_cost("coupled", steps)
+    finally:
+        if env is None:
+            os.environ.pop("SKFEM_MESHFREE_THREADS")
+        else:
+            os.environ["SKFEM_MESHFREE_THREADS"] = env
     sk = skfem_way(baseline_steps)
+    threads = {"fe": thread_speedup("fe", steps), "coupled": thread_speedup("coupled", steps)}
     out = {
         "machine copy bandwidth GB/s": bw / 1e9,
         "fe": fe, "coupled (20% meshfree)": co,
@@ -214,6 +255,7 @@ def main(steps=300, baseline_steps=20):
         "fe kernel bytes / bandwidth (us, the floor)": fe["kernel bytes per step"] / bw * 1e6,
         "skfem asm(LinearForm) s per step": sk,
         "skfem way / ours per step": sk / fe["s per step"],
+        "threads (all-in, min of 3 alternating)": threads,
     }
     print(json.dumps(out, indent=1, default=float))
     (HERE / "results").mkdir(exist_ok=True)

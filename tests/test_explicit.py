@@ -949,3 +949,64 @@ def test_frequency_proxy_under_homogeneous_deformation(mat):
             assert pred == 1.0 and abs(true - 1) < 1e-3
         if mat.plastic and mat.yield_stress < 10 and iso and send < 1:
             assert pred > 0.9 * true  # follows the fall, 0.70 against 0.75
+
+
+def _threaded_run(monkeypatch, threads, dim, model, t_end):
+    """A J2 block (F-bar) with an initial shearing velocity, run with
+    ``threads`` threads and the threaded force from any size on."""
+    import skfem_meshfree.explicit.model as M
+    monkeypatch.setattr(M, "THREADED_FORCE_POINTS", 0)
+    monkeypatch.setenv("SKFEM_MESHFREE_THREADS", str(threads))
+    m = make_mesh("quad", 8, 0.2, 2) if dim == 2 else \
+        skfem.MeshHex.init_tensor(*[np.linspace(0, 1, 5)] * 3)
+    bases = bases_of(m, "quad" if dim == 2 else "hex", model)
+    md = Model(bases, material=J2Plasticity(1e3, 0.3, 5.0, 10.0), density=1.0)
+    nd = bases[0].nodal_dofs
+    md.fix(nd[:, np.isclose(bases[0].mesh.p[1], 0.0)].ravel(), displacement=0.0)
+    v = np.zeros(md.N)
+    v[nd[0]] = 0.5 * bases[0].mesh.p[1]
+    md.set_initial_velocity(v)
+    r = md.run(t_end, progress=False)
+    plans = md._force_plans
+    return md, r, plans
+
+
+@pytest.mark.parametrize("dim, model", [(2, "fe"), (2, "coupled"), (3, "fe"), (3, "mf")])
+def test_threaded_force_is_the_one_thread_force_bitwise(monkeypatch, dim, model):
+    """The internal force in threads (stresses by ranges of cells, the scatter
+    by ranges of nodes over the transposed table) gives the one-thread state
+    to the last bit, with 2 and 3 threads: displacements, plastic history,
+    von Mises stress and the energies of a plastic run."""
+    runs = [_threaded_run(monkeypatch, n, dim, model, 0.3) for n in (1, 2, 3)]
+    (md1, r1, p1) = runs[0]
+    assert all(p is None for p in p1.values())  # one thread: the fused kernels
+    for md, r, plans in runs[1:]:
+        assert all(p is not None for p in plans.values())
+        assert r.steps == r1.steps > 10
+        np.testing.assert_array_equal(md.d, md1.d)
+        for a, b in zip(md.hist, md1.hist):
+            np.testing.assert_array_equal(a, b)
+        for a, b in zip(md.vm, md1.vm):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(r.energy["internal"], r1.energy["internal"])
+    assert max(h.max() for h in md1.hist) > 0  # it did yield
+
+
+def test_threaded_force_finds_the_same_inverted_point(monkeypatch):
+    """An inverted element found in threads is the one found in one thread
+    (the first in order), at the same time."""
+    import skfem_meshfree.explicit.model as M
+    monkeypatch.setattr(M, "THREADED_FORCE_POINTS", 0)
+    found = []
+    for threads in (1, 2):
+        monkeypatch.setenv("SKFEM_MESHFREE_THREADS", str(threads))
+        m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
+        b = skfem.Basis(m, vec("quad"), intorder=3)
+        md = Model([b], material=StVenantKirchhoff(E=1.0, nu=0.3), density=1.0)
+        md.fix(b.get_dofs(lambda x: x[1] == 0.0).all(), displacement=0.0)
+        node = np.argmin((m.p[0] - 0.5) ** 2 + (m.p[1] - 1.0) ** 2)
+        md.fix(b.nodal_dofs[1, [node]], velocity=-0.2)
+        with pytest.raises(InvertedElementError) as err:
+            md.run(10.0, progress=False)
+        found.append((err.value.time, err.value.cell, err.value.point))
+    assert found[0] == found[1]

@@ -178,17 +178,18 @@ def deformation_gradients(u, ptr, nodes, grad, npts):
     return H
 
 
-@numba.njit(cache=True)
-def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
-                         gamma=None, omega=None):
-    """:func:`internal_force` for plane strain, with scalar stress updates
-    (:func:`~.materials.plane_stress_update`): the 2D hot path."""
-    npts = len(dx)
-    ng = npts // nq
+@numba.njit(cache=True, nogil=True)
+def plane_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, e0, e1,
+                   Pw, gamma=None, omega=None):
+    """The gather and stress update of :func:`internal_force_plane` for the
+    cells ``e0 <= e < e1``: ``Pw[g] = P_g dx_g`` (row-major 2 x 2), for
+    :func:`scatter_forces`.  Returns the first point with det F <= 0 (or not
+    finite), -1 if none; cells are independent, so ranges of them run in
+    threads (:func:`cell_ranges`)."""
     Fq = np.empty((nq, 4))
     Pq = np.empty((nq, 4))
     Jq = np.empty(nq)
-    for e in range(ng):
+    for e in range(e0, e1):
         vol = 0.0
         jv = 0.0
         o0 = o1 = o3 = 0.0
@@ -254,31 +255,40 @@ def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar,
         for q in range(nq):
             g = e * nq + q
             w = dx[g]
-            p00, p01, p10, p11 = Pq[q, 0] * w, Pq[q, 1] * w, Pq[q, 2] * w, Pq[q, 3] * w
-            for p in range(ptr[g], ptr[g + 1]):
-                n = nodes[p]
-                gx, gy = grad[p, 0], grad[p, 1]
-                f[n, 0] += p00 * gx + p01 * gy
-                f[n, 1] += p10 * gx + p11 * gy
+            Pw[g, 0], Pw[g, 1] = Pq[q, 0] * w, Pq[q, 1] * w
+            Pw[g, 2], Pw[g, 3] = Pq[q, 2] * w, Pq[q, 3] * w
     return -1
 
 
-@numba.njit(cache=True, fastmath={"contract"})
-def internal_force_solid(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
+@numba.njit(cache=True)
+def internal_force_plane(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
                          gamma=None, omega=None):
-    """:func:`internal_force` in 3D, with scalar stress updates
-    (:func:`~.materials.solid_stress_update`, closed-form eigenvalues for J2):
-    the 3D hot path.  Compiled with fused multiply-adds (``fastmath`` contract
-    only: no reassociation), which take 30% off the gather and scatter of
-    meshfree points (72 nodes each at the Taylor bar's finest level)."""
-    npts = len(dx)
-    ng = npts // nq
+    """:func:`internal_force` for plane strain, with scalar stress updates
+    (:func:`~.materials.plane_stress_update`): the 2D hot path, in one thread
+    (:func:`plane_stresses` over all cells, then :func:`scatter_forces`)."""
+    Pw = np.empty((len(dx), 4))
+    bad = plane_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, 0,
+                         len(dx) // nq, Pw, gamma, omega)
+    if bad < 0:
+        scatter_forces(Pw, ptr, nodes, grad, f)
+    return bad
+
+
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def solid_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, e0, e1,
+                   Pw, gamma=None, omega=None):
+    """The gather and stress update of :func:`internal_force_solid` for the
+    cells ``e0 <= e < e1``: ``Pw[g] = P_g dx_g`` (row-major 3 x 3), for
+    :func:`scatter_solid`; returns the first point with det F <= 0 (or not
+    finite), -1 if none."""
     Fq = np.empty((nq, 9))
     Pq = np.empty((nq, 9))
     Cq = np.empty((nq, 9))
     Jq = np.empty(nq)
     third = 1.0 / 3.0
-    for e in range(ng):
+    for e in range(e0, e1):
         vol = 0.0
         jv = 0.0
         o0 = o1 = o2 = o3 = o4 = o5 = 0.0
@@ -369,16 +379,109 @@ def internal_force_solid(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar,
         for q in range(nq):
             g = e * nq + q
             w = dx[g]
-            p00, p01, p02 = Pq[q, 0] * w, Pq[q, 1] * w, Pq[q, 2] * w
-            p10, p11, p12 = Pq[q, 3] * w, Pq[q, 4] * w, Pq[q, 5] * w
-            p20, p21, p22 = Pq[q, 6] * w, Pq[q, 7] * w, Pq[q, 8] * w
-            for p in range(ptr[g], ptr[g + 1]):
-                n = nodes[p]
-                gx, gy, gz = grad[p, 0], grad[p, 1], grad[p, 2]
-                f[n, 0] += p00 * gx + p01 * gy + p02 * gz
-                f[n, 1] += p10 * gx + p11 * gy + p12 * gz
-                f[n, 2] += p20 * gx + p21 * gy + p22 * gz
+            for i in range(9):
+                Pw[g, i] = Pq[q, i] * w
     return -1
+
+
+@numba.njit(cache=True)
+def internal_force_solid(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
+                         gamma=None, omega=None):
+    """:func:`internal_force` in 3D, with scalar stress updates
+    (:func:`~.materials.solid_stress_update`, closed-form eigenvalues for J2):
+    the 3D hot path, in one thread (:func:`solid_stresses` over all cells,
+    then :func:`scatter_solid`).  Both are compiled with fused multiply-adds
+    (``fastmath`` contract only: no reassociation), which take 30% off the
+    gather and scatter of meshfree points (72 nodes each at the Taylor bar's
+    finest level)."""
+    Pw = np.empty((len(dx), 9))
+    bad = solid_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, 0,
+                         len(dx) // nq, Pw, gamma, omega)
+    if bad < 0:
+        scatter_solid(Pw, ptr, nodes, grad, f)
+    return bad
+
+
+
+
+# -- the scatter f_J += sum_g (P_g dx_g) grad Psi_J(X_g) ---------------------------
+#
+# By points (the order of the fused kernels before), or by nodes over a
+# transposed table (:func:`node_table`: each node's entries in ascending
+# order, so every f_J sums the same terms in the same order: the same bits),
+# in ranges of nodes that threads write apart.
+
+
+@numba.njit(cache=True, nogil=True)
+def scatter_forces(Pw, ptr, nodes, grad, f):
+    """2D scatter by points: ``f[n] += Pw[g] . grad[p]`` for the entries ``p``
+    of every point ``g`` in order."""
+    for g in range(len(ptr) - 1):
+        p00, p01, p10, p11 = Pw[g, 0], Pw[g, 1], Pw[g, 2], Pw[g, 3]
+        for p in range(ptr[g], ptr[g + 1]):
+            n = nodes[p]
+            gx, gy = grad[p, 0], grad[p, 1]
+            f[n, 0] += p00 * gx + p01 * gy
+            f[n, 1] += p10 * gx + p11 * gy
+
+
+@numba.njit(cache=True, nogil=True)
+def scatter_forces_nodes(Pw, tptr, tent, tpt, grad, f, n0, n1):
+    """2D scatter by nodes ``n0 <= n < n1`` (:func:`node_table`)."""
+    for n in range(n0, n1):
+        for k in range(tptr[n], tptr[n + 1]):
+            p, g = tent[k], tpt[k]
+            gx, gy = grad[p, 0], grad[p, 1]
+            f[n, 0] += Pw[g, 0] * gx + Pw[g, 1] * gy
+            f[n, 1] += Pw[g, 2] * gx + Pw[g, 3] * gy
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def scatter_solid(Pw, ptr, nodes, grad, f):
+    """3D scatter by points (fused multiply-adds, as :func:`solid_stresses`)."""
+    for g in range(len(ptr) - 1):
+        p00, p01, p02 = Pw[g, 0], Pw[g, 1], Pw[g, 2]
+        p10, p11, p12 = Pw[g, 3], Pw[g, 4], Pw[g, 5]
+        p20, p21, p22 = Pw[g, 6], Pw[g, 7], Pw[g, 8]
+        for p in range(ptr[g], ptr[g + 1]):
+            n = nodes[p]
+            gx, gy, gz = grad[p, 0], grad[p, 1], grad[p, 2]
+            f[n, 0] += p00 * gx + p01 * gy + p02 * gz
+            f[n, 1] += p10 * gx + p11 * gy + p12 * gz
+            f[n, 2] += p20 * gx + p21 * gy + p22 * gz
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def scatter_solid_nodes(Pw, tptr, tent, tpt, grad, f, n0, n1):
+    """3D scatter by nodes ``n0 <= n < n1`` (:func:`node_table`)."""
+    for n in range(n0, n1):
+        for k in range(tptr[n], tptr[n + 1]):
+            p, g = tent[k], tpt[k]
+            gx, gy, gz = grad[p, 0], grad[p, 1], grad[p, 2]
+            f[n, 0] += Pw[g, 0] * gx + Pw[g, 1] * gy + Pw[g, 2] * gz
+            f[n, 1] += Pw[g, 3] * gx + Pw[g, 4] * gy + Pw[g, 5] * gz
+            f[n, 2] += Pw[g, 6] * gx + Pw[g, 7] * gy + Pw[g, 8] * gz
+
+
+@numba.njit(cache=True)
+def node_table(ptr, nodes, nnodes):
+    """The point table transposed: ``tptr (nnodes + 1)``, and for each node its
+    entries ``tent`` (ascending) and their points ``tpt``."""
+    tptr = np.zeros(nnodes + 1, dtype=np.int64)
+    for p in range(len(nodes)):
+        tptr[nodes[p] + 1] += 1
+    for n in range(nnodes):
+        tptr[n + 1] += tptr[n]
+    fill = tptr[:-1].copy()
+    tent = np.empty(len(nodes), dtype=np.int64)
+    tpt = np.empty(len(nodes), dtype=np.int64)
+    for g in range(len(ptr) - 1):
+        for p in range(ptr[g], ptr[g + 1]):
+            n = nodes[p]
+            tent[fill[n]] = p
+            tpt[fill[n]] = g
+            fill[n] += 1
+    return tptr, tent, tpt
 
 
 @numba.njit(cache=True, inline="always")

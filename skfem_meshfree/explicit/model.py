@@ -38,12 +38,43 @@ from scipy.sparse.linalg import splu
 from skfem import ElementVector
 
 from ..tables import point_table
-from .force import gamma_table, internal_force, internal_force_plane, internal_force_solid
+from .force import (
+    gamma_table,
+    internal_force,
+    internal_force_plane,
+    internal_force_solid,
+    node_table,
+    plane_stresses,
+    scatter_forces_nodes,
+    scatter_solid_nodes,
+    solid_stresses,
+)
 from .materials import Material, initial_history
 from .output import OutputWriter
 from .stable import StepFollower, lanczos_max
 
 logger = logging.getLogger(__name__)
+
+
+#: Points of a zone from which its internal force runs in threads
+#: (``SKFEM_MESHFREE_THREADS``, default all cores), the same bits as one
+#: thread; below it the threads' hand-offs cost more than they save.
+THREADED_FORCE_POINTS = 4096
+
+_POOL = {}
+
+
+def _force_pool():
+    """The threads of the internal force (made once per thread count)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ..blocks import default_threads
+    n = default_threads()
+    pool = _POOL.get(n)
+    if pool is None:
+        pool = _POOL[n] = ThreadPoolExecutor(max_workers=n,
+                                             thread_name_prefix="skfem_meshfree-force")
+    return pool
 
 
 class SimulationError(RuntimeError):
@@ -479,9 +510,14 @@ class Model:
             self._gamma = [gamma_table(tb.ptr, tb.grad) for tb in self.tables]
             self._omega = [np.zeros(tb.npoints // tb.nq) for tb in self.tables]
         for z, (tb, mt) in enumerate(zip(self.tables, self.materials)):
-            args = (d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind, self.params[z],
-                    self.hist[z], self.vm[z], self.fbar[z], probe, f)
-            bad = kernel(*args, self._gamma[z], self._omega[z]) if monitor else kernel(*args)
+            plan = self._force_plan(z)
+            if plan is None:
+                args = (d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind, self.params[z],
+                        self.hist[z], self.vm[z], self.fbar[z], probe, f)
+                bad = kernel(*args, self._gamma[z], self._omega[z]) if monitor else \
+                    kernel(*args)
+            else:
+                bad = self._fint_threads(z, plan, d, f, probe, monitor)
             if bad >= 0:
                 kind = "FE element" if not hasattr(self.bases[z], "particles") else \
                     "meshfree zone (map folding) at element"
@@ -491,6 +527,48 @@ class Model:
                     f"point {bad} at X = {np.array2string(tb.x[bad], precision=4)}.",
                     time=self.t if t is None else t, zone=z, cell=int(tb.cell[bad]),
                     point=int(bad), x=tb.x[bad].copy())
+
+    def _force_plan(self, z):
+        """Zone ``z``'s threaded internal force: ``(Pw, cell ranges, node table,
+        node ranges)``, made once; ``None`` where it runs in one thread (1D,
+        one thread, or fewer than :data:`THREADED_FORCE_POINTS` points)."""
+        plans = self.__dict__.setdefault("_force_plans", {})
+        if z not in plans:
+            from ..assembly import row_ranges
+            from ..blocks import default_threads
+            tb = self.tables[z]
+            threads = default_threads()
+            plans[z] = None
+            if self.dim in (2, 3) and threads > 1 and tb.npoints >= THREADED_FORCE_POINTS:
+                tptr, tent, tpt = node_table(tb.ptr, tb.nodes, self.nnodes)
+                plans[z] = (np.empty((tb.npoints, self.dim * self.dim)),
+                            row_ranges(tb.ptr[::tb.nq], threads), (tptr, tent, tpt),
+                            row_ranges(tptr, threads))
+        return plans[z]
+
+    def _fint_threads(self, z, plan, d, f, probe, monitor):
+        """Zone ``z``'s internal force into ``f`` in threads: the cells' stresses
+        in ranges of cells, then the scatter in ranges of nodes over the
+        transposed table, so every nodal force sums the same terms in the same
+        order as in one thread (the same bits).  Returns the first bad point
+        (cells of later ranges are updated in that step too)."""
+        tb, mt = self.tables[z], self.materials[z]
+        Pw, cells, (tptr, tent, tpt), nodes = plan
+        stresses, scatter = ((plane_stresses, scatter_forces_nodes) if self.dim == 2 else
+                             (solid_stresses, scatter_solid_nodes))
+        gamma, omega = (self._gamma[z], self._omega[z]) if monitor else (None, None)
+        pool = _force_pool()
+        bads = [fu.result() for fu in [
+            pool.submit(stresses, d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind,
+                        self.params[z], self.hist[z], self.vm[z], self.fbar[z], probe, lo, hi,
+                        Pw, gamma, omega) for lo, hi in cells]]
+        bad = next((b for b in bads if b >= 0), -1)
+        if bad >= 0:
+            return bad
+        for fu in [pool.submit(scatter, Pw, tptr, tent, tpt, tb.grad, f, lo, hi)
+                   for lo, hi in nodes]:
+            fu.result()
+        return -1
 
     def _fext(self, t):
         f = np.zeros((self.nnodes, self.dim))
