@@ -2,8 +2,8 @@
 
 Run ``python benchmarks/bench_explicit.py`` (``--steps`` per timing).  Prints the
 figures and writes ``benchmarks/results/explicit.json``.  One process, one core
-for the kernels (numba; set ``SKFEM_MESHFREE_THREADS=1``), same mesh for every model: 80 x 60 quads
-of the forging block (2.0 x 1.5 in), plane strain, J2 (Hencky, perfect
+for the kernels (numba; the force in one thread but in item 6), same mesh for
+every model: 80 x 60 quads of the forging block (2.0 x 1.5 in), plane strain, J2 (Hencky, perfect
 plasticity, F-bar), lumped mass, the top pressed down at 10 in/s so that the
 material yields under it.
 
@@ -20,9 +20,10 @@ material yields under it.
    numpy, every step: time per step and the ratio.
 5. The stable-step estimate (Lanczos): products with K per estimate, and its
    cost in steps.
-6. Threads: the all-in step of FE-only and coupled with one thread and with
-   all (``SKFEM_MESHFREE_THREADS``, default all cores), alternately, min of 3
-   each, and the speed-up (the states are the same to the last bit).
+6. Threads: the all-in step of FE-only and coupled with the force in one
+   thread and in one per core (``SKFEM_MESHFREE_FORCE_THREADS``),
+   alternately, min of 3 each, and the speed-up (the states are the same to
+   the last bit).
 
 Items 1-5 run with one thread.
 
@@ -91,25 +92,53 @@ def all_in(model, steps):
 
 
 def thread_speedup(kind, steps, reps=3):
-    """All-in seconds per step with one thread and with all
-    (``SKFEM_MESHFREE_THREADS``), alternately, ``reps`` times each: the
-    minima and their ratio (the states are the same to the last bit)."""
-    from skfem_meshfree.blocks import default_threads
-    env = os.environ.get("SKFEM_MESHFREE_THREADS")
-    n = default_threads()
+    """All-in seconds per step with the force in one thread and in one per
+    core (``SKFEM_MESHFREE_FORCE_THREADS``), alternately, ``reps`` times
+    each: the minima and their ratio (the states are the same to the last
+    bit)."""
+    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
+    n = max(2, os.cpu_count() or 1)
     best = {1: np.inf, n: np.inf}
     try:
         for _ in range(reps):
             for k in (1, n):
-                os.environ["SKFEM_MESHFREE_THREADS"] = str(k)
+                os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = str(k)
                 best[k] = min(best[k], all_in(make(kind)[2], steps)[0])
     finally:
         if env is None:
-            os.environ.pop("SKFEM_MESHFREE_THREADS", None)
+            os.environ.pop("SKFEM_MESHFREE_FORCE_THREADS", None)
         else:
-            os.environ["SKFEM_MESHFREE_THREADS"] = env
+            os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = env
     return {"threads": n, "s per step, 1 thread": best[1], f"s per step, {n} threads": best[n],
             "speed-up": best[1] / best[n]}
+
+
+def thread_floor(n=2):
+    """What a second thread gives on this machine at all: a numba loop (no
+    memory traffic, no GIL) split over ``n`` threads against one, for chunks
+    of about 1.5, 15 and 150 ms per thread."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import numba
+
+    @numba.njit(nogil=True)
+    def busy(k):
+        s = 0.0
+        for i in range(k):
+            s += np.sin(i * 1e-3)
+        return s
+
+    busy(10)
+    out = {}
+    with ThreadPoolExecutor(n) as pool:
+        for k in (10 ** 5, 10 ** 6, 10 ** 7):
+            t = time.perf_counter()
+            busy(n * k)
+            one = time.perf_counter() - t
+            t = time.perf_counter()
+            [f.result() for f in [pool.submit(busy, k) for _ in range(n)]]
+            out[f"{one / n * 1e3:.1f} ms per thread"] = one / (time.perf_counter() - t)
+    return out
 
 
 def step_cost(kind, steps):
@@ -236,18 +265,19 @@ def skfem_way(steps):
 
 def main(steps=300, baseline_steps=20):
     bw = bandwidth()
-    env = os.environ.get("SKFEM_MESHFREE_THREADS")
-    os.environ["SKFEM_MESHFREE_THREADS"] = "1"  # the one-core figures
+    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
+    os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = "1"  # the one-core figures
     try:
         fe = step_cost("fe", steps)
         co = step_cost("coupled", steps)
     finally:
         if env is None:
-            os.environ.pop("SKFEM_MESHFREE_THREADS")
+            os.environ.pop("SKFEM_MESHFREE_FORCE_THREADS")
         else:
-            os.environ["SKFEM_MESHFREE_THREADS"] = env
+            os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = env
     sk = skfem_way(baseline_steps)
-    threads = {"fe": thread_speedup("fe", steps), "coupled": thread_speedup("coupled", steps)}
+    threads = {"fe": thread_speedup("fe", steps), "coupled": thread_speedup("coupled", steps),
+               "machine: a numba loop's speed-up in 2 threads": thread_floor()}
     out = {
         "machine copy bandwidth GB/s": bw / 1e9,
         "fe": fe, "coupled (20% meshfree)": co,

@@ -597,23 +597,34 @@ def _assemble(self, ubasis, vbasis=None, **kwargs):
         raise
 
 
+def _bases_of(args, kwargs):
+    """``(ubasis, vbasis, other kwargs)`` of a form call, the bases given by
+    position or by keyword."""
+    rest = dict(kwargs)
+    ubasis = args[0] if args else rest.pop("ubasis", None)
+    vbasis = args[1] if len(args) > 1 else rest.pop("vbasis", None)
+    return ubasis, vbasis, rest
+
+
 def _coo_data(self, *args, **kwargs):
-    if args and isinstance(args[0], LayoutBasis):
-        ubasis, vbasis = args[0], (args[1] if len(args) > 1 else None)
-        out = _fast_block(self, ubasis, vbasis, kwargs)
-        return out if out is not None else COOData(*_generic(self, ubasis, vbasis, kwargs))
+    ubasis, vbasis, rest = _bases_of(args, kwargs)
+    if isinstance(ubasis, LayoutBasis):
+        out = _fast_block(self, ubasis, vbasis, rest)
+        return out if out is not None else COOData(*_generic(self, ubasis, vbasis, rest))
     return COOData(*self._assemble(*args, **kwargs))
 
 
 def _assemble_matrix(self, *args, **kwargs):
     assert self.form is not None
-    return _coo_data(self, *args, **kwargs).tocsr()
+    out = _coo_data(self, *args, **kwargs)
+    # a block made here and dropped: its CSR may keep the block's value array
+    return out._tocsr(copy=False) if isinstance(out, PatternCOO) else out.tocsr()
 
 
 def _elemental(self, *args, **kwargs):
-    if args and isinstance(args[0], LayoutBasis):
-        ubasis, vbasis = args[0], (args[1] if len(args) > 1 else None)
-        return COOData(*_generic(self, ubasis, vbasis, kwargs))
+    ubasis, vbasis, rest = _bases_of(args, kwargs)
+    if isinstance(ubasis, LayoutBasis):
+        return COOData(*_generic(self, ubasis, vbasis, rest))
     return _generic_elemental(self, *args, **kwargs)
 
 

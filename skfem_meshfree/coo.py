@@ -36,6 +36,12 @@ class BlockCOO(COOData):
     """A ``COOData`` block whose sums with other blocks stay apart until
     ``tocsr`` (see the module docstring); subclasses give ``tocsr``."""
 
+    def __new__(cls, *args, **kwargs):
+        # dataclasses.replace(block, ...) calls cls(**fields): a plain COOData
+        if not args and "data" in kwargs:
+            return COOData(**kwargs)
+        return super().__new__(cls)
+
     def __add__(self, other):
         if isinstance(other, int):
             return self
@@ -90,7 +96,9 @@ class COOSum(BlockCOO):
             return self._plain().tocsr()
         K = None
         for p in self.parts:
-            A = p.tocsr()
+            # a sum makes new arrays: the blocks' own CSR may keep their values
+            A = p._tocsr(copy=False) if isinstance(p, PatternCOO) and len(self.parts) > 1 \
+                else p.tocsr()
             if A.shape != self.shape:
                 A.resize(self.shape)
             K = A if K is None else K + A
@@ -132,7 +140,14 @@ class PatternCOO(BlockCOO):
 
     def tocsr(self):
         """The block as a CSR matrix, built from the pattern (no sort); exact
-        zeros dropped, as scikit-fem's ``tocsr`` drops them."""
+        zeros dropped, as scikit-fem's ``tocsr`` drops them.  The matrix owns
+        its arrays."""
+        return self._tocsr(copy=True)
+
+    def _tocsr(self, copy):
+        """:meth:`tocsr`; ``copy=False`` lets the matrix keep the block's value
+        array where it can (the block is dropped after: ``form.assemble``, a
+        sum's term)."""
         indptr, indices, values, nd = self.pattern
         N = self.shape[0]
         nnz = values.size
@@ -143,7 +158,7 @@ class PatternCOO(BlockCOO):
         if nc == 1 and N == len(indptr) - 1 and np.array_equal(nd[0], np.arange(N)):
             # one DOF per node, numbered as the nodes: the pattern itself
             vals = values.reshape(-1)
-            if not vals.all():  # eliminate_zeros below compacts in place: not our values
+            if copy or not vals.all():  # eliminate_zeros below compacts in place
                 vals = vals.copy()
             K = csr_matrix((vals, indices.astype(itype), indptr.astype(itype)), shape=self.shape)
             ordered = True

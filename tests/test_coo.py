@@ -181,3 +181,31 @@ def test_linear_forms_stay_plain():
     assert type(load.coo_data(mf)) is COOData
     f = asm(load, [fe, mf])
     assert f.shape == (fe.N,)
+
+
+def test_bases_by_keyword_and_replace_and_owned_arrays():
+    """``vbasis=`` by keyword takes the right path (the fast one for the same
+    basis, scikit-fem's for another); ``dataclasses.replace`` gives a plain
+    COOData with the new values; the CSR of a block owns its arrays, so
+    changing it leaves the block alone."""
+    import dataclasses
+
+    m = skfem.MeshQuad().refined(3)
+    e = skfem.ElementQuad1()
+    mf = MeshfreeBasis(m, e, order=1, support=2.0)
+    mf2 = MeshfreeBasis(m, e, order=1, support=2.5)
+    K = laplace_mass.assemble(mf)
+    assert (laplace_mass.assemble(mf, vbasis=mf) != K).nnz == 0
+    assert (asm(laplace_mass, mf, vbasis=mf) != K).nnz == 0
+    assert isinstance(laplace_mass.coo_data(ubasis=mf), PatternCOO)
+    cross = asm(laplace_mass, mf, vbasis=mf2)
+    ref = COOData(*laplace_mass._assemble(mf, mf2)).tocsr()
+    assert abs(cross - ref).max() == 0.0
+    c = laplace_mass.coo_data(mf)
+    r = dataclasses.replace(c, data=2.0 * c.data)
+    assert type(r) is COOData
+    assert abs(r.tocsr() - 2.0 * K).max() <= 1e-15 * abs(K).max()
+    A = c.tocsr()
+    A *= 10.0
+    A.data[:] = -1.0
+    assert (c.tocsr() != K).nnz == 0

@@ -956,7 +956,7 @@ def _threaded_run(monkeypatch, threads, dim, model, t_end):
     ``threads`` threads and the threaded force from any size on."""
     import skfem_meshfree.explicit.model as M
     monkeypatch.setattr(M, "THREADED_FORCE_POINTS", 0)
-    monkeypatch.setenv("SKFEM_MESHFREE_THREADS", str(threads))
+    monkeypatch.setenv("SKFEM_MESHFREE_FORCE_THREADS", str(threads))
     m = make_mesh("quad", 8, 0.2, 2) if dim == 2 else \
         skfem.MeshHex.init_tensor(*[np.linspace(0, 1, 5)] * 3)
     bases = bases_of(m, "quad" if dim == 2 else "hex", model)
@@ -999,7 +999,7 @@ def test_threaded_force_finds_the_same_inverted_point(monkeypatch):
     monkeypatch.setattr(M, "THREADED_FORCE_POINTS", 0)
     found = []
     for threads in (1, 2):
-        monkeypatch.setenv("SKFEM_MESHFREE_THREADS", str(threads))
+        monkeypatch.setenv("SKFEM_MESHFREE_FORCE_THREADS", str(threads))
         m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
         b = skfem.Basis(m, vec("quad"), intorder=3)
         md = Model([b], material=StVenantKirchhoff(E=1.0, nu=0.3), density=1.0)
@@ -1010,3 +1010,63 @@ def test_threaded_force_finds_the_same_inverted_point(monkeypatch):
             md.run(10.0, progress=False)
         found.append((err.value.time, err.value.cell, err.value.point))
     assert found[0] == found[1]
+
+
+def test_threaded_force_from_user_threads_and_a_forked_child(monkeypatch):
+    """Forces asked for from two user threads at once are each right (the
+    zone's buffer is taken in turn), and a forked child, which has none of
+    the parent's threads, makes its own pool instead of waiting forever."""
+    import multiprocessing
+    import threading
+
+    import skfem_meshfree.explicit.model as M
+    monkeypatch.setattr(M, "THREADED_FORCE_POINTS", 0)
+    monkeypatch.setenv("SKFEM_MESHFREE_FORCE_THREADS", "2")
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 13), np.linspace(0, 1, 13))
+    md = Model([skfem.Basis(m, vec("quad"), intorder=3)],
+               material=StVenantKirchhoff(E=1.0, nu=0.3), density=1.0)
+    rng = np.random.default_rng(1)
+    ds = [0.01 * rng.standard_normal((m.nvertices, 2)) for _ in range(4)]
+    monkeypatch.setenv("SKFEM_MESHFREE_FORCE_THREADS", "1")
+    ref = [md.internal_force(md.coefficients(d)) for d in ds]  # the plan is made here...
+    md.__dict__.pop("_force_plans")
+    monkeypatch.setenv("SKFEM_MESHFREE_FORCE_THREADS", "2")  # ...and here, threaded
+    assert md._force_plan(0) is not None
+    wrong = []
+
+    def work(k):
+        for _ in range(30):
+            i = (k + _) % 4
+            if not np.array_equal(md.internal_force(md.coefficients(ds[i])), ref[i]):
+                wrong.append(i)
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert wrong == []
+    ctx = multiprocessing.get_context("fork")
+    p = ctx.Process(target=md.internal_force, args=(md.coefficients(ds[0]),))
+    p.start()
+    p.join(60)
+    alive = p.is_alive()
+    if alive:
+        p.kill()
+    assert not alive and p.exitcode == 0
+
+
+@pytest.mark.parametrize("env, expect", [(None, 1), ("1", 1), ("3", 3), ("0", None),
+                                         ("two", None)])
+def test_force_threads_setting(monkeypatch, env, expect):
+    """The force runs in one thread unless SKFEM_MESHFREE_FORCE_THREADS asks
+    for more; a bad value is refused, naming the variable."""
+    from skfem_meshfree.explicit.model import force_threads
+    if env is None:
+        monkeypatch.delenv("SKFEM_MESHFREE_FORCE_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("SKFEM_MESHFREE_FORCE_THREADS", env)
+    if expect is None:
+        with pytest.raises(ValueError, match="SKFEM_MESHFREE_FORCE_THREADS"):
+            force_threads()
+    else:
+        assert force_threads() == expect

@@ -28,6 +28,8 @@ Examples
 (44, True)
 """
 import logging
+import os
+import threading
 import time as _time
 from dataclasses import dataclass, field
 
@@ -56,25 +58,57 @@ from .stable import StepFollower, lanczos_max
 logger = logging.getLogger(__name__)
 
 
-#: Points of a zone from which its internal force runs in threads
-#: (``SKFEM_MESHFREE_THREADS``, default all cores), the same bits as one
-#: thread; below it the threads' hand-offs cost more than they save.
+#: Points of a zone from which its internal force runs in threads (when
+#: :func:`force_threads` is above 1); below it the threads' hand-offs cost
+#: more than they save.
 THREADED_FORCE_POINTS = 4096
 
 _POOL = {}
+# a forked child has none of the parent's threads: it makes its own pool
+os.register_at_fork(after_in_child=_POOL.clear)
+
+
+def force_threads():
+    """Threads of the internal force: ``SKFEM_MESHFREE_FORCE_THREADS``, default
+    1.  The states are the same to the last bit with any number.  Opt-in
+    because on the 2-vCPU machine it was measured on, two threads made the
+    80 x 60 forging step slower (0.68x FE-only): there even a numba loop
+    gains at most 1.36x from a second thread, and loses below chunks of about
+    30 ms; a step's share per thread is 1 ms (README, "Explicit dynamics")."""
+    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
+    if not env:
+        return 1
+    try:
+        n = int(env)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"SKFEM_MESHFREE_FORCE_THREADS={env!r}; use a positive integer "
+                         "(1, the default, runs the force in one thread).")
+    return n
 
 
 def _force_pool():
     """The threads of the internal force (made once per thread count)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..blocks import default_threads
-    n = default_threads()
+    n = force_threads()
     pool = _POOL.get(n)
     if pool is None:
         pool = _POOL[n] = ThreadPoolExecutor(max_workers=n,
                                              thread_name_prefix="skfem_meshfree-force")
     return pool
+
+
+def _results(futures):
+    """The futures' results in order; on an error (or Ctrl-C) every one is
+    waited for before it is raised, so no kernel still writes the state."""
+    from concurrent.futures import wait
+    try:
+        return [fu.result() for fu in futures]
+    except BaseException:
+        wait(futures)
+        raise
 
 
 class SimulationError(RuntimeError):
@@ -530,44 +564,45 @@ class Model:
 
     def _force_plan(self, z):
         """Zone ``z``'s threaded internal force: ``(Pw, cell ranges, node table,
-        node ranges)``, made once; ``None`` where it runs in one thread (1D,
-        one thread, or fewer than :data:`THREADED_FORCE_POINTS` points)."""
+        node ranges, lock)``, made once; ``None`` where it runs in one thread
+        (1D, :func:`force_threads` 1, or fewer than
+        :data:`THREADED_FORCE_POINTS` points)."""
         plans = self.__dict__.setdefault("_force_plans", {})
         if z not in plans:
             from ..assembly import row_ranges
-            from ..blocks import default_threads
             tb = self.tables[z]
-            threads = default_threads()
+            threads = force_threads()
             plans[z] = None
             if self.dim in (2, 3) and threads > 1 and tb.npoints >= THREADED_FORCE_POINTS:
                 tptr, tent, tpt = node_table(tb.ptr, tb.nodes, self.nnodes)
                 plans[z] = (np.empty((tb.npoints, self.dim * self.dim)),
                             row_ranges(tb.ptr[::tb.nq], threads), (tptr, tent, tpt),
-                            row_ranges(tptr, threads))
+                            row_ranges(tptr, threads), threading.Lock())
         return plans[z]
 
     def _fint_threads(self, z, plan, d, f, probe, monitor):
         """Zone ``z``'s internal force into ``f`` in threads: the cells' stresses
         in ranges of cells, then the scatter in ranges of nodes over the
         transposed table, so every nodal force sums the same terms in the same
-        order as in one thread (the same bits).  Returns the first bad point
-        (cells of later ranges are updated in that step too)."""
+        order as in one thread (the same bits).  Returns the first bad point.
+        The step that finds it is left incomplete, as in one thread, but not
+        alike: the cells of later ranges have been updated in it too."""
         tb, mt = self.tables[z], self.materials[z]
-        Pw, cells, (tptr, tent, tpt), nodes = plan
+        Pw, cells, (tptr, tent, tpt), nodes, lock = plan
         stresses, scatter = ((plane_stresses, scatter_forces_nodes) if self.dim == 2 else
                              (solid_stresses, scatter_solid_nodes))
         gamma, omega = (self._gamma[z], self._omega[z]) if monitor else (None, None)
         pool = _force_pool()
-        bads = [fu.result() for fu in [
-            pool.submit(stresses, d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind,
-                        self.params[z], self.hist[z], self.vm[z], self.fbar[z], probe, lo, hi,
-                        Pw, gamma, omega) for lo, hi in cells]]
-        bad = next((b for b in bads if b >= 0), -1)
-        if bad >= 0:
-            return bad
-        for fu in [pool.submit(scatter, Pw, tptr, tent, tpt, tb.grad, f, lo, hi)
-                   for lo, hi in nodes]:
-            fu.result()
+        with lock:  # Pw is the zone's: one force at a time (calls from user threads)
+            bads = _results([
+                pool.submit(stresses, d, tb.ptr, tb.nodes, tb.grad, tb.dx, tb.nq, mt.kind,
+                            self.params[z], self.hist[z], self.vm[z], self.fbar[z], probe,
+                            lo, hi, Pw, gamma, omega) for lo, hi in cells])
+            bad = next((b for b in bads if b >= 0), -1)
+            if bad >= 0:
+                return bad
+            _results([pool.submit(scatter, Pw, tptr, tent, tpt, tb.grad, f, lo, hi)
+                      for lo, hi in nodes])
         return -1
 
     def _fext(self, t):
