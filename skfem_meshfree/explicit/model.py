@@ -71,10 +71,11 @@ os.register_at_fork(after_in_child=_POOL.clear)
 def force_threads():
     """Threads of the internal force: ``SKFEM_MESHFREE_FORCE_THREADS``, default
     1.  The states are the same to the last bit with any number.  Opt-in
-    because on the 2-vCPU machine it was measured on, two threads made the
-    80 x 60 forging step slower (0.68x FE-only): there even a numba loop
-    gains at most 1.36x from a second thread, and loses below chunks of about
-    30 ms; a step's share per thread is 1 ms (README, "Explicit dynamics")."""
+    because it did not pay on the 2-vCPU machine it was measured on: two
+    threads made the 80 x 60 forging step 0.68-1.33x as fast (FE-only, two
+    series), where a numba loop without memory traffic ran 0.66x as fast in
+    chunks of 1.4 ms per thread, about a step's share (README, "Explicit
+    dynamics")."""
     env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
     if not env:
         return 1
