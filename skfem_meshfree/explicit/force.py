@@ -463,24 +463,14 @@ def scatter_solid_nodes(Pw, tptr, tent, tpt, grad, f, n0, n1):
             f[n, 2] += Pw[g, 6] * gx + Pw[g, 7] * gy + Pw[g, 8] * gz
 
 
-@numba.njit(cache=True)
 def node_table(ptr, nodes, nnodes):
     """The point table transposed: ``tptr (nnodes + 1)``, and for each node its
-    entries ``tent`` (ascending) and their points ``tpt``."""
-    tptr = np.zeros(nnodes + 1, dtype=np.int64)
-    for p in range(len(nodes)):
-        tptr[nodes[p] + 1] += 1
-    for n in range(nnodes):
-        tptr[n + 1] += tptr[n]
-    fill = tptr[:-1].copy()
-    tent = np.empty(len(nodes), dtype=np.int64)
-    tpt = np.empty(len(nodes), dtype=np.int64)
-    for g in range(len(ptr) - 1):
-        for p in range(ptr[g], ptr[g + 1]):
-            n = nodes[p]
-            tent[fill[n]] = p
-            tpt[fill[n]] = g
-            fill[n] += 1
+    entries ``tent`` (ascending: a stable counting sort,
+    :func:`~skfem_meshfree.neighbours._counting_sort`) and their points ``tpt``."""
+    from ..neighbours import _counting_sort
+    nodes = np.asarray(nodes, dtype=np.int64)
+    tptr, tent = _counting_sort(nodes, np.arange(len(nodes), dtype=np.int64), int(nnodes))
+    tpt = np.repeat(np.arange(len(ptr) - 1, dtype=np.int64), np.diff(ptr))[tent]
     return tptr, tent, tpt
 
 
