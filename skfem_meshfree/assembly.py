@@ -70,8 +70,11 @@ from skfem.assembly.form.form import FormExtraParams
 from skfem.assembly.form.linear_form import LinearForm
 from skfem.element import DiscreteField
 
+from ._csr import lower_bound, row_ranges, sort_run
+from ._threads import default_threads
 from .coo import PatternCOO
-from .layout import LayoutBasis, lower_bound, sort_run
+from .errors import MeshfreeDerivativeError, NonBilinearFormWarning
+from .layout import LayoutBasis
 
 logger = logging.getLogger(__name__)
 
@@ -81,23 +84,6 @@ _STATE = {"enabled": True}
 HIGHER_DERIVATIVES = ("hess", "grad3", "grad4", "grad5", "grad6")
 #: relative tolerance of the bilinearity check
 BILINEAR_RTOL = 1e-10
-
-
-class NonBilinearFormWarning(UserWarning):
-    """A form assembled on a MeshfreeBasis is not bilinear in ``(u, v)``.
-
-    The fast path would give a different matrix, so scikit-fem's generic path
-    (one form call per pair of local functions, slow) assembles it.
-    """
-
-
-class MeshfreeDerivativeError(NotImplementedError):
-    """A form reads derivatives that a MeshfreeBasis does not provide.
-
-    Meshfree bases give values and first derivatives (``u``, ``grad(u)`` and
-    what :mod:`skfem.helpers` builds from them); no second or higher
-    derivatives (``hess``/``dd``, ``grad3``, ...).
-    """
 
 
 def set_fast_assembly(enabled=True):
@@ -242,21 +228,12 @@ def _pattern_rows(loc_nodes, counts, cnt, cells, rlo, rhi, indptr, indices):
             indptr[r + 1] = c
 
 
-def row_ranges(ptr, parts):
-    """At most ``parts`` nonempty ranges ``(lo, hi)`` of the rows of the CSR
-    pointer ``ptr``, of about equal entries each, in order."""
-    nrows = len(ptr) - 1
-    cuts = np.searchsorted(ptr, np.linspace(0, ptr[-1], parts + 1)[1:-1]).tolist()
-    return [(lo, hi) for lo, hi in zip([0, *cuts], [*cuts, nrows]) if hi > lo]
-
-
 def _pattern(loc_nodes, counts, nnodes, threads=None):
     """Node-pair sparsity pattern (CSR) of the cells' local functions, each
     row's nodes ascending: two passes over ranges of rows (of about equal
     incidence), one per thread; the result does not depend on the threads."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from .blocks import default_threads
     cnt, cells = _incidence(loc_nodes, counts, nnodes)
     threads = max(1, default_threads() if threads is None else int(threads))
     bounds = row_ranges(cnt, threads)
@@ -372,7 +349,6 @@ def _accumulate(loc_nodes, counts, V, G, D, ncomp, indptr, indices, out, threads
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from .blocks import default_threads
     nb, nt = loc_nodes.shape
     if nt == 0:
         return

@@ -27,40 +27,23 @@ other block is being written.
 Orientation: as :mod:`skfem_meshfree.layout` (scikit-fem's, cell-major).
 """
 import logging
-import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 
-import numba
 import numpy as np
 
+from ._threads import default_threads
+from .errors import InconsistentMomentError
 from .integration import CELLWISE, integration_points
 from .layout import CellLayout, cell_unions, fill_entries, pad_local_nodes
 from .neighbours import release_trees
-from .shape import InconsistentMomentError
 
 logger = logging.getLogger(__name__)
 
 #: Cells per block, by dimension: about 1-2 million point-particle pairs each
 #: for n = 1, c = 2 (LBI), a few tens of MB.
 BLOCK_CELLS = {1: 65536, 2: 4096, 3: 256}
-
-
-def default_threads():
-    """Threads for the blocks: ``SKFEM_MESHFREE_THREADS`` if set, else numba's
-    thread count (``NUMBA_NUM_THREADS``, by default the number of cores)."""
-    env = os.environ.get("SKFEM_MESHFREE_THREADS")
-    if env:
-        try:
-            n = int(env)
-        except ValueError:
-            raise ValueError(f"SKFEM_MESHFREE_THREADS={env!r}; use a positive "
-                             "integer.") from None
-        if n < 1:
-            raise ValueError(f"SKFEM_MESHFREE_THREADS={env!r}; use a positive integer.")
-        return n
-    return int(numba.get_num_threads())
 
 
 class _Growing:

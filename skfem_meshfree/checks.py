@@ -32,6 +32,8 @@ from skfem import (
     MeshTri1,
 )
 
+from .errors import InvalidMeshError
+
 #: Meshes and the (scalar) element each one takes.
 SUPPORTED = {
     MeshLine1: ElementLineP1,
@@ -40,11 +42,6 @@ SUPPORTED = {
     MeshTet1: ElementTetP1,
     MeshHex1: ElementHex1,
 }
-
-
-class InvalidMeshError(ValueError):
-    """The mesh of a meshfree zone cannot carry shape functions: non-finite
-    coordinates, coincident nodes, or zero-measure or tangled elements."""
 
 
 #: Elements whose (normalized) Jacobian determinant is below this are degenerate.

@@ -36,36 +36,8 @@ from skfem import ElementVector
 from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
+from ._csr import lower_bound, sort_run  # noqa: F401
 from .tables import PointTable
-
-
-@numba.njit(cache=True, inline="always")
-def lower_bound(a, lo, hi, v):
-    """The first index in ``a[lo:hi]`` (ascending) whose entry is not below
-    ``v`` (``hi`` if none), by bisection."""
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if a[mid] < v:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@numba.njit(cache=True, inline="always")
-def sort_run(a, lo, hi):
-    """Sort ``a[lo:hi]`` in place: insertion sort for the short runs of a CSR
-    row (a few dozen entries), quicksort beyond 32."""
-    if hi - lo > 32:
-        a[lo:hi].sort()
-        return
-    for i in range(lo + 1, hi):
-        v = a[i]
-        j = i
-        while j > lo and a[j - 1] > v:
-            a[j] = a[j - 1]
-            j -= 1
-        a[j] = v
 
 
 @numba.njit(cache=True, nogil=True)

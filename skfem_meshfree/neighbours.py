@@ -15,7 +15,11 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .layout import sort_run
+from ._csr import counting_sort as _counting_sort
+from ._csr import csr_from_keys as _csr_from_keys
+from ._csr import pairs_csr as _pairs_csr
+from ._csr import scatter_max, scatter_min  # noqa: F401
+from .errors import SupportTooLargeError  # noqa: F401
 
 #: A particle sees a point if their distance is below ``a_I (1 - EDGE_TOL)``:
 #: points that lie on a support's edge up to round-off (cell edges and nodes of
@@ -31,18 +35,6 @@ MEMORY_LIMIT = None
 #: value, gradient and their merged copies), per dimension ``d``: 8 (4 + 2 d).
 #: Bytes per candidate (cell, particle) pair of the search itself: 48.
 CANDIDATE_BYTES = 48
-
-
-class SupportTooLargeError(ValueError):
-    """The neighbour lists of the requested support would not fit in memory.
-
-    ``estimate`` (bytes), ``pairs`` (point-particle pairs) and ``limit``
-    (bytes) hold the figures of the message.
-    """
-
-    def __init__(self, message, estimate=None, pairs=None, limit=None):
-        super().__init__(message)
-        self.estimate, self.pairs, self.limit = estimate, pairs, limit
 
 
 def memory_limit():
@@ -63,35 +55,6 @@ def mesh_edges(mesh):
     if dim == 2:
         return mesh.facets
     return mesh.edges
-
-
-@numba.njit(cache=True, nogil=True)
-def _scatter_extreme(out, idx, val, largest):
-    """``np.maximum.at`` (``largest``) or ``np.minimum.at`` in one pass, NaN
-    propagating as there; checks the indices first."""
-    o = out.reshape(out.shape[0], -1)
-    v = val.reshape(val.shape[0], -1)
-    n = o.shape[0]
-    for i in range(len(idx)):
-        if idx[i] >= n or idx[i] < -n:
-            raise IndexError("scatter_max / scatter_min: an index is out of range")
-    for i in range(len(idx)):
-        for k in range(o.shape[1]):
-            x = v[i, k]
-            if (x > o[idx[i], k] if largest else x < o[idx[i], k]) or x != x:
-                o[idx[i], k] = x
-
-
-def scatter_max(out, idx, val):
-    """``np.maximum.at(out, idx, val)`` in one pass (NaN propagates as there):
-    ``out`` (n,) with ``val`` (m,), or ``out`` (n, k) with ``val`` (m, k), both
-    C-contiguous floats; an index outside [-n, n) raises IndexError."""
-    _scatter_extreme(out, idx, val, True)
-
-
-def scatter_min(out, idx, val):
-    """``np.minimum.at(out, idx, val)`` in one pass, as :func:`scatter_max`."""
-    _scatter_extreme(out, idx, val, False)
 
 
 def nodal_spacing(mesh, nodes=None, edges=None):
@@ -262,25 +225,6 @@ class BucketGrid(NamedTuple):
         return self.H > 2.0 * GRID_WIDTH * self.amax and self.crowding > GRID_CROWDING
 
 
-@numba.njit(cache=True, nogil=True)
-def _counting_sort(key, by_id, nkeys):
-    """The CSR pointer of ``key`` (values below ``nkeys``) and the order of its
-    entries by key, then by ``by_id`` (the entries in ascending id): a stable
-    counting sort, what ``np.lexsort((ids, key))`` gives in O(n)."""
-    ptr = np.zeros(nkeys + 1, dtype=np.int64)
-    for i in range(len(key)):
-        ptr[key[i] + 1] += 1
-    for k in range(nkeys):
-        ptr[k + 1] += ptr[k]
-    fill = ptr[:-1].copy()
-    order = np.empty(len(key), dtype=np.int64)
-    for j in range(len(by_id)):
-        i = by_id[j]
-        order[fill[key[i]]] = i
-        fill[key[i]] += 1
-    return ptr, order
-
-
 #: Most widenings of a grid's buckets before :func:`bucket_grid` gives up.
 _GRID_WIDENINGS = 200
 
@@ -426,15 +370,6 @@ def _grouped_pairs(y, xp, ap, spherical, shrink, reach):
     return _csr_from_keys(keys, len(y), npart)
 
 
-def _csr_from_keys(keys, nrows, npart):
-    """CSR by row of the pairs ``row * npart + particle``, particles ascending."""
-    key = np.sort(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
-    row, part = np.divmod(key, npart)
-    ptr = np.zeros(nrows + 1, dtype=np.int64)
-    np.cumsum(np.bincount(row, minlength=nrows), out=ptr[1:])
-    return ptr, part
-
-
 @numba.njit(cache=True, inline="always")
 def _bucket_range(yi, r, lo, H, nb, blo, bhi, cur):
     """The buckets of a :func:`bucket_grid` that a box of half-width ``r``
@@ -540,17 +475,6 @@ def _grid_pairs(y, reach, spherical, lo, H, nb, stride, ptr, xs, a_s, ids, amax,
             if not _next_run(cur, blo, bhi):
                 break
     return rows, parts, n
-
-
-@numba.njit(cache=True, nogil=True)
-def _pairs_csr(rows, parts, n, nrows):
-    """CSR by row of the pairs ``(rows[k], parts[k])``, ``k < n``, particles
-    ascending per row (what :func:`_csr_from_keys` gives)."""
-    ptr, order = _counting_sort(rows[:n], np.arange(n), nrows)
-    out = parts[order]
-    for i in range(nrows):
-        sort_run(out, ptr[i], ptr[i + 1])
-    return ptr, out
 
 
 def grid_candidates(y, xp, ap, spherical, reach, edge=0.0):

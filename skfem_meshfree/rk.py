@@ -40,6 +40,7 @@ with the same factorization.
 import numba
 import numpy as np
 
+from ._csr import max_row_length as _max_row_length
 from .kernels import FASTMATH, spline, window_and_gradient, window_value
 
 #: Pivots below ``PIVOT_TOL * max(diag M)`` are treated as zero.
@@ -105,16 +106,6 @@ def _monomials(s, exps, inv_scale, H, dH):
                 if dd != d:
                     g *= _ipow(s[dd], exps[k, dd])
             dH[d, k] = g
-
-
-@numba.njit(cache=True, nogil=True)
-def _max_row_length(ptr):
-    """Longest row of a CSR pointer array (0 when empty)."""
-    maxn = 0
-    for g in range(len(ptr) - 1):
-        if ptr[g + 1] - ptr[g] > maxn:
-            maxn = ptr[g + 1] - ptr[g]
-    return maxn
 
 
 @numba.njit(cache=True, nogil=True)

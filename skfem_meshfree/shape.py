@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csr_matrix
 
+from .errors import InconsistentMomentError
 from .integration.smoothing import SmoothedCells, smoothed_gradients
 from .kernels import parse_kernel
 from .layout import merge_by_point
@@ -44,10 +45,6 @@ CONSISTENCY_TOL = 1e-8
 #: :meth:`CoupledShapeFunctions.gradient_errors`) where the moment matrix is
 #: singular.
 GRADIENT_TOL = 1e-6
-
-
-class InconsistentMomentError(ValueError):
-    """The reproducing conditions have no solution at some point."""
 
 
 @dataclass

@@ -26,6 +26,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
+from .errors import SolverError
+
 logger = logging.getLogger(__name__)
 
 #: Systems with at least this many unknowns go to AMG-CG with ``kind="auto"``
@@ -59,15 +61,6 @@ AMG_STRENGTH = ("classical", {"theta": 0.1})
 AMG_STRENGTH_ANISOTROPIC = ("evolution", {"k": 2, "epsilon": 3.0})
 #: Names that :func:`solver` takes for ``strength`` besides pyamg's own.
 AMG_PRESETS = {"default": AMG_STRENGTH, "anisotropic": AMG_STRENGTH_ANISOTROPIC}
-
-
-class SolverError(RuntimeError):
-    """An iterative solve did not converge; ``residual`` and ``iterations`` say
-    how far it got."""
-
-    def __init__(self, message, residual=None, iterations=None):
-        super().__init__(message)
-        self.residual, self.iterations = residual, iterations
 
 
 def _pyamg():

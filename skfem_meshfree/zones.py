@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 from .checks import diameters, inverse_map
+from .errors import InterfaceOrderWarning, Order2BoundaryWarning, SupportOverlapWarning
 from .neighbours import nodal_extent, nodal_spacing, scatter_max, scatter_min
 
 BOUNDARY_MODES = ("fe", "interface")
@@ -32,33 +33,6 @@ SUPPORT_SHAPES = ("isotropic", "directional")
 #: edge at the boundary, where the moment matrix is then singular and the
 #: gradients are off by h (values stay right).
 DEFAULT_SUPPORT = {0: 1.0, 1: 2.0, 2: 3.2}
-
-
-class Order2BoundaryWarning(UserWarning):
-    """n = 2 particle functions do not vanish on the boundary (see the README).
-
-    Silence it with ``warnings.simplefilter("ignore", Order2BoundaryWarning)``
-    once boundary terms go through :class:`~skfem_meshfree.MeshfreeFacetBasis`.
-    """
-
-
-class InterfaceOrderWarning(UserWarning):
-    """Order n above the FE order 1 with FE nodes on an interface: the field is
-    discontinuous across the FE/meshfree interface (paper, "Comment").
-
-    A ``UserWarning``, so existing filters keep working; silence it alone with
-    ``warnings.simplefilter("ignore", InterfaceOrderWarning)``.
-    """
-
-
-class SupportOverlapWarning(UserWarning):
-    """The supports span so many node rows that the stiffness is likely nearly
-    singular (see :meth:`Zone.overlap_warning`): solvers slow down or fail.
-
-    The message names a support (and ``support_shape="directional"`` where
-    the cells are stretched) that would fit.  Silence it alone with
-    ``warnings.simplefilter("ignore", SupportOverlapWarning)``.
-    """
 
 
 @numba.njit(cache=True, nogil=True)

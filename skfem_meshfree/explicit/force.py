@@ -34,6 +34,7 @@ import math
 import numba
 import numpy as np
 
+from .._csr import counting_sort
 from .materials import (
     NSCRATCH,
     cofactor,
@@ -466,10 +467,9 @@ def scatter_solid_nodes(Pw, tptr, tent, tpt, grad, f, n0, n1):
 def node_table(ptr, nodes, nnodes):
     """The point table transposed: ``tptr (nnodes + 1)``, and for each node its
     entries ``tent`` (ascending: a stable counting sort,
-    :func:`~skfem_meshfree.neighbours._counting_sort`) and their points ``tpt``."""
-    from ..neighbours import _counting_sort
+    :func:`~skfem_meshfree._csr.counting_sort`) and their points ``tpt``."""
     nodes = np.asarray(nodes, dtype=np.int64)
-    tptr, tent = _counting_sort(nodes, np.arange(len(nodes), dtype=np.int64), int(nnodes))
+    tptr, tent = counting_sort(nodes, np.arange(len(nodes), dtype=np.int64), int(nnodes))
     tpt = np.repeat(np.arange(len(ptr) - 1, dtype=np.int64), np.diff(ptr))[tent]
     return tptr, tent, tpt
 

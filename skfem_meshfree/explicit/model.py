@@ -28,7 +28,6 @@ Examples
 (44, True)
 """
 import logging
-import os
 import threading
 import time as _time
 from dataclasses import dataclass, field
@@ -39,6 +38,10 @@ from scipy.sparse import coo_matrix, csr_matrix, identity
 from scipy.sparse.linalg import splu
 from skfem import ElementVector
 
+from .._csr import row_ranges
+from .._threads import force_pool as _force_pool
+from .._threads import force_threads
+from .._threads import results as _results
 from ..tables import point_table
 from .force import (
     gamma_table,
@@ -62,55 +65,6 @@ logger = logging.getLogger(__name__)
 #: :func:`force_threads` is above 1); below it the threads' hand-offs cost
 #: more than they save.
 THREADED_FORCE_POINTS = 4096
-
-_POOL = {}
-# a forked child has none of the parent's threads: it makes its own pool
-os.register_at_fork(after_in_child=_POOL.clear)
-
-
-def force_threads():
-    """Threads of the internal force: ``SKFEM_MESHFREE_FORCE_THREADS``, default
-    1.  The states are the same to the last bit with any number.  Opt-in
-    because it did not pay on the 2-vCPU machine it was measured on: two
-    threads made the 80 x 60 forging step 0.68-1.33x as fast (FE-only, two
-    series), where a numba loop without memory traffic ran 0.66x as fast in
-    chunks of 1.4 ms per thread, about a step's share (README, "Explicit
-    dynamics")."""
-    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
-    if not env:
-        return 1
-    try:
-        n = int(env)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise ValueError(f"SKFEM_MESHFREE_FORCE_THREADS={env!r}; use a positive integer "
-                         "(1, the default, runs the force in one thread).")
-    return n
-
-
-def _force_pool():
-    """The threads of the internal force (made once per thread count)."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    n = force_threads()
-    pool = _POOL.get(n)
-    if pool is None:
-        pool = _POOL[n] = ThreadPoolExecutor(max_workers=n,
-                                             thread_name_prefix="skfem_meshfree-force")
-    return pool
-
-
-def _results(futures):
-    """The futures' results in order; on an error (or Ctrl-C) every one is
-    waited for before it is raised, so no kernel still writes the state."""
-    from concurrent.futures import wait
-    try:
-        return [fu.result() for fu in futures]
-    except BaseException:
-        wait(futures)
-        raise
-
 
 class SimulationError(RuntimeError):
     """A run stopped before ``t_end``; ``.result`` holds what was recorded so far."""
@@ -570,7 +524,6 @@ class Model:
         :data:`THREADED_FORCE_POINTS` points)."""
         plans = self.__dict__.setdefault("_force_plans", {})
         if z not in plans:
-            from ..assembly import row_ranges
             tb = self.tables[z]
             threads = force_threads()
             plans[z] = None
