@@ -33,7 +33,7 @@ from skfem.models.elasticity import lame_parameters, linear_elasticity
 
 from skfem_meshfree import MeshfreeBasis, set_fast_assembly
 from skfem_meshfree.neighbours import find_neighbours
-from skfem_meshfree.rk import coupled_shape_functions
+from skfem_meshfree.shape.rk import coupled_shape_functions
 
 HERE = Path(__file__).parent
 

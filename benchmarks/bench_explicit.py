@@ -1,46 +1,36 @@
 """Explicit step cost: FE-only, coupled, and what a scikit-fem user writes today.
 
-Run ``python benchmarks/bench_explicit.py`` (``--steps`` per timing).  Prints the
+Run ``python benchmarks/bench_explicit.py`` (``--steps`` per timing); prints the
 figures and writes ``benchmarks/results/explicit.json``.  One process, one core
-for the kernels (numba; the force in one thread but in item 6), same mesh for
-every model: 80 x 60 quads of the forging block (2.0 x 1.5 in), plane strain, J2 (Hencky, perfect
-plasticity, F-bar), lumped mass, the top pressed down at 10 in/s so that the
-material yields under it.
+for the kernels (the force in one thread but in item 6), one mesh for every
+model: 80 x 60 quads of the forging block (2.0 x 1.5 in), plane strain, J2
+(Hencky, perfect plasticity, F-bar), lumped mass, the top pressed down at
+10 in/s so that the material yields under it.
 
 1. FE-only (Q1, 2 x 2 Gauss): time per integration point per step, all-in
-   (``Model.run``: gradients, stress update, forces, update, energies), the
-   fused force kernel alone, and the Python overhead per step (the rest).
-2. Coupled, 20% of the cells meshfree (n = 1, c = 2, LBI): per-step time and
-   its ratio to FE-only.
-3. Bytes moved per step by the kernel (tables read, history read and
-   written, forces written) against the measured copy bandwidth of this
-   machine: the physical floor of the step.
-4. The scikit-fem way: the internal force by ``asm(LinearForm)`` with F
-   interpolated at the quadrature points and the same J2 law in vectorized
-   numpy, every step: time per step and the ratio.
-5. The stable-step estimate (Lanczos): products with K per estimate, and its
-   cost in steps.
-6. Threads: the all-in step of FE-only and coupled with the force in one
-   thread and in one per core (``SKFEM_MESHFREE_FORCE_THREADS``),
-   alternately, min of 3 each, and the speed-up (the states are the same to
-   the last bit).
+   (``Model.run``), the fused force kernel alone, and the Python overhead.
+2. Coupled, 20% of the cells meshfree (n = 1, c = 2, LBI): per step and / FE.
+3. Bytes the kernel moves per step against the machine's copy bandwidth.
+4. The scikit-fem way: ``asm(LinearForm)`` with F interpolated at the points and
+   the same J2 law in vectorized numpy, every step.
+5. The stable-step estimate (Lanczos): products with K, and its cost in steps.
+6. Threads: the all-in step with the force in one thread and in one per core
+   (``SKFEM_MESHFREE_FORCE_THREADS``), alternately, min of 3 each.
 
-Items 1-5 run with one thread.
+``--quick``: only the all-in step of items 1 and 2 (CPU time), min of ``--reps``,
+each in a child process; with ``--baseline DIR`` (a checkout of the code
+before) alternately for it and this tree, with the after / before ratio.
 
-``--taylor`` runs the 3D section instead (issue 12): the Taylor bar of
-``examples/taylor_bar.py`` (hexahedra, J2 with linear hardening, F-bar,
-penalty wall) at its ``LEVELS``, FE-only, coupled and pure meshfree, for the
-the steps from 10 to 20 us (``--window``; the impact, where the stable step
-falls and is re-estimated most; the fixed cost of a run cancels in the
-difference of two runs): microseconds per point per step all-in (``Model.run`` with its
-stable-step policy) and of the force kernel alone (one call over all zones,
-history written), the stable-step estimates made, and the coupled / FE and
-meshfree / FE ratios.  With ``--baseline DIR`` (a checkout of the code before,
-e.g. a git worktree of an older commit) every configuration is measured in a
-child process for the baseline and for this tree, alternately, and the
-before / after ratios are printed.  Writes ``benchmarks/results/explicit_3d.json``.
+``--taylor``: the 3D section instead, the Taylor bar of
+``examples/taylor_bar.py`` at its ``LEVELS``, FE-only, coupled and pure
+meshfree, over the impact (``--window``, 10 to 20 us; the difference of two
+runs cancels a run's fixed cost): microseconds per point per step all-in and
+of the force kernel alone, the estimates made, the coupled / FE and meshfree /
+FE ratios; with ``--baseline DIR`` before and after alternately in child
+processes.  Writes ``benchmarks/results/explicit_3d.json``.
 """
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -77,18 +67,32 @@ def make(kind, nx=80, ny=60):
     return m, bases, model
 
 
-def all_in(model, steps):
+def all_in(model, steps, clock=time.perf_counter):
     """Seconds per step of ``Model.run`` (the difference of a run of ``steps``
     and one of ``2 steps`` cancels the fixed cost of a run), and the steps."""
     model.run(200 * 2e-7, progress=False, reestimate_every=10 ** 9, energy_tolerance=None)
-    dt = r_dt(model)
+    dt = 0.9 * model.stable_time_step()
     walls = []
     for n in (steps, 2 * steps):
-        t0 = time.perf_counter()
+        t0 = clock()
         r = model.run(model.t + n * dt, dt=dt, progress=False, reestimate_every=10 ** 9,
                       reestimate_strain=np.inf, record_every=10 ** 9, energy_tolerance=None)
-        walls.append(time.perf_counter() - t0)
+        walls.append(clock() - t0)
     return (walls[1] - walls[0]) / steps * r.steps / 2 / (r.steps // 2), r.steps // 2
+
+
+@contextlib.contextmanager
+def force_threads_env(n):
+    """``SKFEM_MESHFREE_FORCE_THREADS=n`` inside the block, as it was after."""
+    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
+    os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = str(n)
+    try:
+        yield
+    finally:
+        if env is None:
+            os.environ.pop("SKFEM_MESHFREE_FORCE_THREADS", None)
+        else:
+            os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = env
 
 
 def thread_speedup(kind, steps, reps=3):
@@ -96,19 +100,12 @@ def thread_speedup(kind, steps, reps=3):
     core (``SKFEM_MESHFREE_FORCE_THREADS``), alternately, ``reps`` times
     each: the minima and their ratio (the states are the same to the last
     bit)."""
-    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
     n = max(2, os.cpu_count() or 1)
     best = {1: np.inf, n: np.inf}
-    try:
-        for _ in range(reps):
-            for k in (1, n):
-                os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = str(k)
+    for _ in range(reps):
+        for k in (1, n):
+            with force_threads_env(k):
                 best[k] = min(best[k], all_in(make(kind)[2], steps)[0])
-    finally:
-        if env is None:
-            os.environ.pop("SKFEM_MESHFREE_FORCE_THREADS", None)
-        else:
-            os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = env
     return {"threads": n, "s per step, 1 thread": best[1], f"s per step, {n} threads": best[n],
             "speed-up": best[1] / best[n]}
 
@@ -169,20 +166,16 @@ def step_cost(kind, steps):
             "stable estimate": model_lanczos_cost(model, per)}
 
 
-def r_dt(model):
-    return 0.9 * model.stable_time_step()
-
-
 def model_lanczos_cost(model, step_s):
-    model._ritz = None
+    model.stable_step.forget()
     t0 = time.perf_counter()
     model.stable_time_step()
     cold = time.perf_counter() - t0
-    it_cold = model._stable_info["iterations"]
+    it_cold = model.stable_step.info["iterations"]
     t0 = time.perf_counter()
     model.stable_time_step()
     warm = time.perf_counter() - t0
-    return {"products with K (cold, warm)": [it_cold, model._stable_info["iterations"]],
+    return {"products with K (cold, warm)": [it_cold, model.stable_step.info["iterations"]],
             "cost in steps (cold, warm)": [cold / step_s, warm / step_s]}
 
 
@@ -265,16 +258,9 @@ def skfem_way(steps):
 
 def main(steps=300, baseline_steps=20):
     bw = bandwidth()
-    env = os.environ.get("SKFEM_MESHFREE_FORCE_THREADS")
-    os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = "1"  # the one-core figures
-    try:
+    with force_threads_env(1):  # the one-core figures
         fe = step_cost("fe", steps)
         co = step_cost("coupled", steps)
-    finally:
-        if env is None:
-            os.environ.pop("SKFEM_MESHFREE_FORCE_THREADS")
-        else:
-            os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = env
     sk = skfem_way(baseline_steps)
     threads = {"fe": thread_speedup("fe", steps), "coupled": thread_speedup("coupled", steps),
                "machine: a numba loop's speed-up in 2 threads": thread_floor()}
@@ -301,7 +287,6 @@ def taylor_one(level, model, t1, t2, reps=5):
     t1 and one to t2: the fixed cost of a run cancels), then the kernel alone at
     the final state."""
     import importlib.util
-    import inspect
 
     import skfem_meshfree
     root = Path(skfem_meshfree.__file__).resolve().parents[1]
@@ -323,14 +308,14 @@ def taylor_one(level, model, t1, t2, reps=5):
     nsteps = rb.steps - ra.steps
     wall = wb - wa
     # the kernel alone at the final state, as the run calls it (history written)
-    kw = {"monitor": True} if "monitor" in inspect.signature(md._fint).parameters else {}
+    force = _run_force(md)
     f = np.zeros((md.nnodes, md.dim))
     keep = [h.copy() for h in md.hist]
     best = np.inf
     for _ in range(reps):
         f[:] = 0.0
         t1 = time.perf_counter()
-        md._fint(md.d, f, False, **kw)
+        force(f)
         best = min(best, time.perf_counter() - t1)
         for h, k in zip(md.hist, keep):
             h[:] = k
@@ -344,23 +329,55 @@ def taylor_one(level, model, t1, t2, reps=5):
             "code": str(root)}
 
 
-def _child(code, level, model, window):
-    env = dict(os.environ, PYTHONPATH=str(code))
-    out = subprocess.run([sys.executable, __file__, "--taylor-one", str(level), model,
-                          str(window[0]), str(window[1])], env=env, capture_output=True,
-                         text=True, check=True)
+def _run_force(md):
+    """``force(f)``: the internal force at ``md``'s state into f as the run computes it
+    (history written, proxies monitored); a ``--baseline`` from before zone_force.py
+    by its private method."""
+    if not hasattr(md, "zone_forces"):
+        return lambda f: md._fint(md.d, f, False, monitor=True)
+    from skfem_meshfree.explicit.zone_force import internal_force_into
+    return lambda f: internal_force_into(md.zone_forces, md.d, f, False, md.t, monitor=True)
+
+
+def quick_one(kind, steps):
+    """All-in CPU seconds per step of ``kind`` ("fe", "coupled"), one force thread."""
+    os.environ["SKFEM_MESHFREE_FORCE_THREADS"] = "1"
+    return {"kind": kind, "s per step": all_in(make(kind)[2], steps, time.process_time)[0]}
+
+
+def quick_main(steps=100, baseline=None, reps=3):
+    """``--quick``: min of ``reps`` of :func:`quick_one` in child processes, for the
+    baseline and this tree alternately; the after / before ratio per step."""
+    codes = dict([("before", Path(baseline))] if baseline else [], after=HERE.parent)
+    best = {}
+    for _, kind, (label, code) in [(r, k, c) for r in range(reps) for k in ("fe", "coupled")
+                                   for c in codes.items()]:
+        row = _child(code, "--quick-one", kind, steps)
+        best[label, kind] = min(best.get((label, kind), np.inf), row["s per step"])
+        print(json.dumps({"code": label, **row}), flush=True)
+    summary = {f"{label} {kind} s per step": v for (label, kind), v in best.items()}
+    for kind in ("fe", "coupled") if baseline is not None else ():
+        summary[f"{kind} after / before"] = best["after", kind] / best["before", kind]
+    print(json.dumps(summary, indent=1))
+    return summary
+
+
+def _child(code, *args):
+    """This script with ``args`` in a child importing the package from ``code``: its
+    last line, JSON."""
+    out = subprocess.run([sys.executable, __file__, *map(str, args)], capture_output=True,
+                         env=dict(os.environ, PYTHONPATH=str(code)), text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def taylor_main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), window=(10e-6, 20e-6),
                 baseline=None):
-    here = HERE.parent
-    codes = {"after": here} if baseline is None else {"before": Path(baseline), "after": here}
+    codes = dict([("before", Path(baseline))] if baseline else [], after=HERE.parent)
     rows = []
     for level in levels:
         for model in models:
             for label, code in codes.items():  # before and after alternately
-                row = _child(code, level, model, window)
+                row = _child(code, "--taylor-one", level, model, *window)
                 row["code"] = label
                 rows.append(row)
                 print(json.dumps(row), flush=True)
@@ -387,14 +404,15 @@ def taylor_main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), window=(10e-6,
                     line["before / after (all-in)"] = b[key] / r[key]
                     line["before / after (kernel)"] = b[kkey] / r[kkey]
                 summary.append(line)
+    nan = float("nan")
     print("\ncode   level model    points  all-in us/pt/step  kernel  estimates  "
           "vs fe  before/after (all-in, kernel)")
     for ln in summary:
         print(f"{ln['code']:6s} {ln['level']:5d} {ln['model']:8s} {ln['points']:6d}  "
               f"{ln['all-in']:17.3f}  {ln['kernel']:6.3f}  {ln['estimates']:9d}  "
-              f"{ln.get('per step / fe (all-in)', float('nan')):5.2f}  "
-              f"{ln.get('before / after (all-in)', float('nan')):5.2f} "
-              f"{ln.get('before / after (kernel)', float('nan')):5.2f}")
+              + "  ".join(f"{ln.get(k, nan):5.2f}" for k in (
+                  "per step / fe (all-in)", "before / after (all-in)",
+                  "before / after (kernel)")))
     out = {"window (us)": [window[0] * 1e6, window[1] * 1e6], "runs": rows,
            "summary": summary}
     (HERE / "results").mkdir(exist_ok=True)
@@ -403,9 +421,11 @@ def taylor_main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), window=(10e-6,
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "--taylor-one":
-        lv, mdl, t1, t2 = sys.argv[2:6]
-        print(json.dumps(taylor_one(int(lv), mdl, float(t1), float(t2)), default=float))
+    if len(sys.argv) > 1 and sys.argv[1] in ("--quick-one", "--taylor-one"):
+        a = sys.argv[2:]
+        row = quick_one(a[0], int(a[1])) if sys.argv[1] == "--quick-one" else \
+            taylor_one(int(a[0]), a[1], float(a[2]), float(a[3]))
+        print(json.dumps(row, default=float))
         sys.exit(0)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=300)
@@ -416,8 +436,14 @@ if __name__ == "__main__":
                     help="the time window of the Taylor bar runs, us")
     ap.add_argument("--baseline", default=None,
                     help="a checkout of the code before, measured alternately")
+    ap.add_argument("--quick", action="store_true",
+                    help="only the all-in step of FE-only and coupled (min of --reps), "
+                         "before / after with --baseline")
+    ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args()
-    if args.taylor:
+    if args.quick:
+        quick_main(args.steps, args.baseline, args.reps)
+    elif args.taylor:
         taylor_main(tuple(args.levels), tuple(args.models),
                     (args.window[0] * 1e-6, args.window[1] * 1e-6), args.baseline)
     else:

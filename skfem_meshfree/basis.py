@@ -17,23 +17,23 @@ import numpy as np
 from skfem.element import DiscreteField
 
 from .blocks import build_layout
-from .checks import InvalidMeshError, check_mesh_element, check_zone_mesh, zone_elements
+from .checks import check_mesh_element, check_zone_mesh, zone_elements
+from .errors import (
+    InconsistentMomentError,
+    InterfaceOrderWarning,
+    InvalidMeshError,
+    Order2BoundaryWarning,
+    SupportOverlapWarning,
+)
 from .integration import CELLWISE, integration_points
-from .integration.smoothing import segment_rule
-from .kernels import parse_kernel
+from .integration.pieces import segment_rule
 from .layout import CellLayout, LayoutBasis
 from .nodal import NodalTransform
 from .probes import PointEvaluation
-from .shape import CoupledShapeFunctions, InconsistentMomentError
-from .zones import (
-    InterfaceOrderWarning,
-    Order2BoundaryWarning,
-    SupportOverlapWarning,
-    Zone,
-    ZoneTopology,
-    check_support_shape,
-    normalized_support,
-)
+from .shape import CoupledShapeFunctions, parse_kernel
+from .supports import check_support_shape, normalized_support
+from .topology import ZoneTopology
+from .zones import Zone
 
 __all__ = ["MeshfreeBasis", "InconsistentMomentError", "InvalidMeshError",
            "InterfaceOrderWarning", "Order2BoundaryWarning", "SupportOverlapWarning"]
@@ -78,7 +78,7 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
     support : float, optional
         Normalized support c (LS-DYNA's DX): :math:`a_I = c\,h_I` with
         :math:`h_I` the longest mesh edge at node I
-        (:func:`~skfem_meshfree.neighbours.nodal_spacing`).  Default
+        (:func:`~skfem_meshfree.supports.nodal_spacing`).  Default
         ``order + 1`` for n = 0, 1 and 3.2 for n = 2 (:data:`DEFAULT_SUPPORT`:
         at c = 3 the box window's moment matrix is singular on the boundary of a
         uniform grid and the gradients there are wrong).
@@ -110,11 +110,11 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         Gauss points per straight side of a 2D smoothing cell (``"lbi"``,
         ``"scni"``).  Both rules integrate linear functions exactly, so patch
         tests and eq. (15) hold to round-off with either, and both are stable.
-        2 (METHOD.md, the default) also integrates the quadratics of n = 2
-        exactly; 1, the midpoint rule, builds an LBI basis about 1.5x faster
-        with the same energy errors for n = 1 but up to 2x larger L2 errors on
-        graded meshes and 20-40% larger energy errors for n = 2 (README,
-        "Integration").  1D cells have points, 3D faces always get 2 x 2.
+        2 (the default, see docs/method.md) also integrates the quadratics of
+        n = 2 exactly; 1, the midpoint rule, is cheaper with the same energy
+        errors for n = 1 but larger L2 errors on graded meshes and larger
+        energy errors for n = 2 (README, "Integration").  1D cells have
+        points, 3D faces always get 2 x 2.
     support_shape : {"isotropic", "directional"}
         ``"isotropic"`` (default): :math:`a_I = c\,h_I`, :math:`h_I` the
         longest edge at node I.  ``"directional"``: :math:`a_{Id} = c\,h_{Id}`,

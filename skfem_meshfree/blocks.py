@@ -4,7 +4,7 @@ The integration points, neighbour lists and shape functions of a zone are
 computed for one block of cells at a time (:data:`BLOCK_CELLS` cells) and
 written into the zone's :class:`~skfem_meshfree.layout.CellLayout` by the thread
 that computed them (for the smoothed schemes straight from the shape functions
-at the points, :class:`~skfem_meshfree.integration.smoothing.SmoothedCells`),
+at the points, :class:`~skfem_meshfree.shape.smoothed.SmoothedCells`),
 so that the transient memory is that of a block per thread, not of the
 whole zone: no array sized by all points times their neighbours exists
 beyond the layout that the basis keeps.
@@ -118,6 +118,33 @@ def _block_plan(zone, shape, scheme, rule, intorder, segment_points, tind):
     return pts, counts, fill
 
 
+def _in_block(err, block, lo, hi, ncells):
+    """``err`` (an :class:`InconsistentMomentError`) naming its block."""
+    return InconsistentMomentError(
+        f"{err} (The basis is built in blocks of {block} cells; the counts and "
+        f"the suggested support above are those of the first block with such "
+        f"points, zone cells {lo}-{hi - 1} of {ncells}.)")
+
+
+def _run_blocks(run, nblocks, threads):
+    """``run(i)`` for every block ``i``, in a pool of ``threads`` where there
+    are several threads and blocks; the first failing block's error is raised
+    (blocks not yet started are cancelled)."""
+    if threads > 1 and nblocks > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            futures = [pool.submit(run, i) for i in range(nblocks)]
+            try:
+                for f in futures:  # in order: the first failing block's error
+                    f.result()
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+    else:
+        for i in range(nblocks):
+            run(i)
+
+
 def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2,
                  block_cells=None, threads=None):
     """The points and :class:`~skfem_meshfree.layout.CellLayout` of a zone, built
@@ -177,29 +204,14 @@ def build_layout(zone, shape, scheme, rule=None, intorder=None, segment_points=2
         except InconsistentMomentError as err:
             if len(bounds) == 1:
                 raise
-            raise InconsistentMomentError(
-                f"{err} (The basis is built in blocks of {block} cells; the counts and "
-                f"the suggested support above are those of the first block with such "
-                f"points, zone cells {lo}-{hi - 1} of {ncells}.)") from None
+            raise _in_block(err, block, lo, hi, ncells) from None
         with out.writing(int(counts.max(initial=1))) as (L, V, G):
             fill(L[:, lo:hi], V[:, lo:hi], G[:, :, lo:hi])
         x[:, lo:hi] = pts.x.T.reshape(zone.dim, hi - lo, nq)
         dx[lo:hi] = pts.dx
         counts_all[lo:hi] = counts
 
-    if threads > 1 and len(bounds) > 1:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            futures = [pool.submit(run, i) for i in range(len(bounds))]
-            try:
-                for f in futures:  # in order: the first failing block's error
-                    f.result()
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
-    else:
-        for i in range(len(bounds)):
-            run(i)
+    _run_blocks(run, len(bounds), threads)
     release_trees(zone.xp)  # the particles' search trees are rebuilt if needed
     nbfun = max(int(counts_all.max(initial=0)), 1)
     loc_nodes, V, G = out.loc_nodes[:nbfun], out.V[:nbfun], out.G[:nbfun]

@@ -1,4 +1,4 @@
-"""Input checks of a meshfree zone and translation/scale invariant point location.
+"""Input checks of a meshfree zone: the mesh and element, the zone's elements, its mesh.
 
 - :func:`check_mesh_element`: the mesh and element are one of :data:`SUPPORTED`.
 - :func:`zone_elements`: the zone's element indices from what ``CellBasis``
@@ -8,16 +8,15 @@
 - :func:`check_zone_mesh`: non-finite coordinates, coincident nodes (an
   unmerged seam), zero-measure and tangled (folded) elements of the zone, each
   named (:class:`InvalidMeshError`).
-- :func:`inverse_map`: reference coordinates of points in given cells, by
-  Newton's method in coordinates relative to the cell (shifted by its first
-  vertex, scaled by its diameter), so that location does not depend on where
-  the mesh sits or on its units (scikit-fem's ``invF`` has an absolute
-  tolerance).
+
+Point location (``diameters``, ``inverse_map``) is :mod:`skfem_meshfree.geometry`'s
+(re-exported here).
 """
 import numbers
 
 import numba
 import numpy as np
+from scipy.spatial import cKDTree
 from skfem import (
     ElementHex1,
     ElementLineP1,
@@ -33,6 +32,9 @@ from skfem import (
 )
 
 from .errors import InvalidMeshError
+from .geometry import diameters, inverse_map  # noqa: F401
+from .neighbours import bucket_grid, grid_count
+from .topology import ZoneTopology, zone_f2t
 
 #: Meshes and the (scalar) element each one takes.
 SUPPORTED = {
@@ -171,31 +173,6 @@ def _indices(arr, ne, what, empty_ok):
     return idx
 
 
-@numba.njit(cache=True, nogil=True)
-def _vertex_distances(p, t):
-    """Largest vertex distance of each cell ``t`` (nv, ne) of the points ``p``
-    (dim, n); NaN where a vertex has a NaN coordinate."""
-    dim = p.shape[0]
-    nv, ne = t.shape
-    d = np.zeros(ne)
-    for e in range(ne):
-        for i in range(nv):
-            for j in range(i + 1, nv):
-                r = 0.0
-                for k in range(dim):
-                    r += (p[k, t[i, e]] - p[k, t[j, e]]) ** 2
-                r = np.sqrt(r)
-                if r > d[e] or np.isnan(r):  # NaN propagates, as np.maximum
-                    d[e] = r
-    return d
-
-
-def diameters(mesh, cells):
-    """Largest vertex distance of each of the elements ``cells`` of ``mesh``."""
-    return _vertex_distances(np.ascontiguousarray(mesh.p, dtype=np.float64),
-                             np.ascontiguousarray(mesh.t[:, cells], dtype=np.int64))
-
-
 def _reference_gradients(elem, X, nloc):
     """Gradients of the element's ``nloc`` nodal functions at reference points
     X (dim, npts): array (nloc, dim, npts)."""
@@ -246,14 +223,13 @@ def check_zone_mesh(mesh, elem, tind, topology=None):
     side of their shared facet (an inverted simplex: a fold).  Raises
     :class:`InvalidMeshError` naming the node or element.
 
-    ``topology``: the zone's :class:`~skfem_meshfree.zones.ZoneTopology`
+    ``topology``: the zone's :class:`~skfem_meshfree.topology.ZoneTopology`
     (built here if not given): edges and facets are those of the zone's
     elements, so nothing is built over the whole mesh.
     """
     if len(tind) == 0:
         return
     if topology is None:
-        from .zones import ZoneTopology
         topology = ZoneTopology(mesh, tind)
     dim = mesh.dim()
     present = np.zeros(mesh.nvertices, dtype=bool)
@@ -308,25 +284,23 @@ def check_zone_mesh(mesh, elem, tind, topology=None):
 def _any_within(x, r):
     """Whether two of the points ``x (n, dim)`` (finite) lie within ``r`` of
     each other (Euclidean, distance at most ``r``, as ``cKDTree.query_pairs``),
-    counted in a bucket grid in numba (0.32 s against 0.54 s for the tree's
-    build and query on 1e6 nodes; the tree then only runs to name the pairs); None where
-    the grid would be crowded (:attr:`~skfem_meshfree.neighbours.BucketGrid.crowded`:
-    nodes clustered in a wide box, e.g. a refined spot) or cannot be built."""
-    from .neighbours import _grid_count, bucket_grid
+    counted in a bucket grid (:func:`~skfem_meshfree.neighbours.grid_count`;
+    a tree then only runs to name the pairs); None where the grid would be
+    crowded (:attr:`~skfem_meshfree.neighbours.BucketGrid.crowded`: nodes
+    clustered in a wide box, e.g. a refined spot) or cannot be built."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     if len(x) < 2:
         return False
     grid = bucket_grid(x, np.full(len(x), float(r)), np.arange(len(x)))
     if grid is None or grid.crowded:
         return None
-    return bool((_grid_count(x, float(r), True, *grid[:6]) > 1).any())
+    return bool((grid_count(x, float(r), True, *grid[:6]) > 1).any())
 
 
 def _check_coincident(mesh, nodes, e):
     """No two of the zone's ``nodes`` closer than :data:`COINCIDENT_TOL` times
     the median length of the edges ``e`` (2, n) between them (the zone
     elements' edges)."""
-    from scipy.spatial import cKDTree
     x = mesh.p[:, nodes].T
     inzone = np.zeros(mesh.nvertices, dtype=bool)
     inzone[nodes] = True
@@ -351,35 +325,11 @@ def _check_coincident(mesh, nodes, e):
             "not supported inside a meshfree zone.")
 
 
-def _zone_f2t(topology):
-    """Elements on either side of each facet of the zone's elements, ``(2,
-    nfacets)`` (-1 for one side), as scikit-fem's ``mesh.f2t`` lists them for
-    the zone's elements alone (mesh element indices)."""
-    t2f = topology.t2f()
-    e = np.ascontiguousarray(t2f.ravel(), dtype=np.int64)
-    tix = np.tile(topology.tind, t2f.shape[0]).astype(np.int64)
-    f2t = np.full((2, topology.facets.shape[1]), -1, dtype=np.int64)
-    _first_last(e, tix, f2t)
-    f2t[1, f2t[0] == f2t[1]] = -1
-    return f2t
-
-
-@numba.njit(cache=True, nogil=True)
-def _first_last(e, tix, f2t):
-    """``f2t[0, f] = tix[i]`` at the first ``i`` with ``e[i] == f``, ``f2t[1, f]``
-    at the last (one pass; ``f2t`` starts at -1)."""
-    for i in range(len(e)):
-        f = e[i]
-        if f2t[0, f] < 0:
-            f2t[0, f] = tix[i]
-        f2t[1, f] = tix[i]
-
-
 def _check_folds(mesh, topology):
     """Two zone simplices sharing a facet must lie on its two sides (an
     inverted simplex overlaps its neighbour: the mesh is folded)."""
     dim = mesh.dim()
-    f2t = _zone_f2t(topology)
+    f2t = zone_f2t(topology)
     find = np.flatnonzero(f2t[1] >= 0)
     if len(find) == 0:
         return
@@ -406,65 +356,3 @@ def _check_folds(mesh, topology):
             f"their shared facet (nodes {facets[:, find[k]].tolist()}): the mesh is "
             f"folded (tangled) there ({int(fold.sum())} such facet(s)); untangle or "
             "remesh it.")
-
-
-def inverse_map(mesh, elem, x, cells, maxiter=30):
-    """Reference coordinates of points ``x`` (dim, npts) in ``cells`` (npts,).
-
-    Newton's method on the element map written relative to the cell: vertices
-    and points are shifted by the cell's first vertex and divided by its
-    diameter, so the iteration, its tolerance and the result do not depend on
-    the mesh's position or units.  Affine cells converge in one step.
-
-    Returns
-    -------
-    X : ndarray, (dim, npts)
-        Reference coordinates, NaN where the iteration did not converge (a
-        point far outside a distorted cell).
-    """
-    x = np.asarray(x, dtype=np.float64)
-    cells = np.asarray(cells, dtype=np.int64)
-    dim, npts = x.shape
-    ref = mesh.init_refdom().p
-    nloc = ref.shape[1]
-    X = np.repeat(ref.mean(axis=1)[:, None], npts, axis=1)
-    if npts == 0:
-        return X
-    pv = mesh.p[:, mesh.t[:, cells]]  # (dim, nv, npts)
-    p0 = pv[:, 0]
-    s = diameters(mesh, cells)
-    s = np.where(s > 0, s, 1.0)
-    q = (pv - p0[:, None]) / s
-    y = (x - p0) / s
-    affine = nloc == dim + 1
-    active = np.arange(npts)
-    for _ in range(1 if affine else maxiter):
-        Xa = X[:, active]
-        F = np.zeros((dim, len(active)))
-        J = np.zeros((len(active), dim, dim))
-        for i in range(nloc):
-            phi, dphi = elem.lbasis(Xa, i)
-            qi = q[:, i, active]
-            F += qi * phi
-            J += qi.T[:, :, None] * np.broadcast_to(dphi, Xa.shape).T[:, None, :]
-        r = (y[:, active] - F).T  # (na, dim)
-        det = np.linalg.det(J)
-        ok = np.abs(det) > 1e-14
-        dX = np.full((len(active), dim), np.nan)
-        if ok.any():
-            dX[ok] = np.linalg.solve(J[ok], r[ok][:, :, None])[:, :, 0]
-        Xn = X[:, active] + dX.T
-        # keep iterates bounded: a point far outside is not in this cell anyway
-        X[:, active] = np.clip(Xn, -2.0, 3.0)
-        step = np.abs(dX).max(axis=1)
-        active = active[~(step < 1e-14) & np.isfinite(step)]
-        if len(active) == 0:
-            break
-    # accept converged points only: the residual of the relative map
-    F = np.zeros((dim, npts))
-    for i in range(nloc):
-        phi, _ = elem.lbasis(np.nan_to_num(X), i)
-        F += q[:, i] * phi
-    resid = np.abs(y - F).max(axis=0)
-    X[:, ~(resid < 1e-10)] = np.nan
-    return X

@@ -81,6 +81,32 @@ def condense_nodal(A, b, basis, D, x=None):
     True
     """
     N = A.shape[0]
+    D = _checked_dofs(D, N)
+    x = np.zeros(N) if x is None else np.asarray(x, dtype=np.float64)
+    if x.shape != (N,):
+        raise ValueError(f"x must be a full-length vector of shape ({N},), "
+                         f"got {x.shape}.")
+    F = np.setdiff1d(np.arange(N), D)
+    S, d0 = _elimination(basis.nodal_matrix().tocsr(), D, F, x, N)
+    St = S.T.tocsr()
+    Ar = (St @ A @ S).tocsr()
+    if isinstance(b, spmatrix) or hasattr(b, "tocsr"):
+        if np.any(x[D] != 0):
+            raise ValueError("Eigenvalue problems take homogeneous constraints "
+                             "only (x[D] = 0).")
+        br = (St @ b @ S).tocsr()
+    else:
+        br = St @ (np.asarray(b, dtype=np.float64) - A @ d0)
+
+    def expand(z):
+        return S @ z + d0
+
+    return Ar, br, np.zeros(N), (np.arange(N), expand)
+
+
+def _checked_dofs(D, N):
+    """The constrained DOFs ``D`` (indices, a boolean mask, skfem DOF views)
+    as sorted unique int64 indices, checked to lie in ``[0, N)``."""
     D = _flatten(D)
     if len(D) and not (np.issubdtype(D.dtype, np.integer) or D.dtype == bool):
         raise ValueError(f"D must hold integer DOF indices (or a boolean mask of length "
@@ -92,12 +118,12 @@ def condense_nodal(A, b, basis, D, x=None):
     D = np.unique(D.astype(np.int64))
     if len(D) and (D.min() < 0 or D.max() >= N):
         raise ValueError(f"DOF indices in D must lie in [0, {N}).")
-    x = np.zeros(N) if x is None else np.asarray(x, dtype=np.float64)
-    if x.shape != (N,):
-        raise ValueError(f"x must be a full-length vector of shape ({N},), "
-                         f"got {x.shape}.")
-    F = np.setdiff1d(np.arange(N), D)
-    T = basis.nodal_matrix().tocsr()
+    return D
+
+
+def _elimination(T, D, F, x, N):
+    """``S`` (N x len(F)) and ``d0`` of :math:`d = S d_F + d_0`, from the
+    nodal transformation ``T`` (CSR) with nodal values ``x[D]`` on ``D``."""
     TD = T[D]
     TDD = TD[:, D].tocsc()
     TDF = TD[:, F].tocsr()
@@ -122,17 +148,4 @@ def condense_nodal(A, b, basis, D, x=None):
     S = (PF - PD @ G).tocsr()
     d0 = np.zeros(N)
     d0[D] = g
-    St = S.T.tocsr()
-    Ar = (St @ A @ S).tocsr()
-    if isinstance(b, spmatrix) or hasattr(b, "tocsr"):
-        if np.any(x[D] != 0):
-            raise ValueError("Eigenvalue problems take homogeneous constraints "
-                             "only (x[D] = 0).")
-        br = (St @ b @ S).tocsr()
-    else:
-        br = St @ (np.asarray(b, dtype=np.float64) - A @ d0)
-
-    def expand(z):
-        return S @ z + d0
-
-    return Ar, br, np.zeros(N), (np.arange(N), expand)
+    return S, d0

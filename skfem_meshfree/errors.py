@@ -13,7 +13,7 @@ subclasses) live in :mod:`skfem_meshfree.explicit.errors`; they derive from
 __all__ = ["MeshfreeError", "MeshfreeWarning", "InvalidMeshError", "InconsistentMomentError",
            "SupportTooLargeError", "MeshfreeDerivativeError", "SolverError",
            "NonBilinearFormWarning", "Order2BoundaryWarning", "InterfaceOrderWarning",
-           "SupportOverlapWarning"]
+           "SupportOverlapWarning", "ScikitFemMismatchWarning"]
 
 
 class MeshfreeError(Exception):
@@ -96,3 +96,9 @@ class SupportOverlapWarning(MeshfreeWarning):
     the cells are stretched) that would fit.  Silence it alone with
     ``warnings.simplefilter("ignore", SupportOverlapWarning)``.
     """
+
+
+class ScikitFemMismatchWarning(MeshfreeWarning):
+    """The installed scikit-fem is not the one the assembly hooks are written
+    for (see :mod:`skfem_meshfree._skfem_hooks`): they are not installed, and
+    ``asm`` on a meshfree basis takes scikit-fem's generic, slower path."""

@@ -31,10 +31,10 @@ from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
 from .basis import MeshfreeBasis
-from .integration.smoothing import segment_rule
+from .errors import InconsistentMomentError
+from .integration.pieces import segment_rule
 from .layout import CellLayout, LayoutBasis
-from .rk import monomial_exponents
-from .shape import InconsistentMomentError
+from .shape import monomial_exponents
 
 logger = logging.getLogger(__name__)
 

@@ -37,7 +37,7 @@ from skfem.assembly.basis.abstract_basis import AbstractBasis
 from skfem.element import DiscreteField
 
 from ._csr import lower_bound, sort_run  # noqa: F401
-from .tables import PointTable
+from .tables import PointTable, merge_by_point  # noqa: F401
 
 
 @numba.njit(cache=True, nogil=True)
@@ -95,36 +95,6 @@ def pad_local_nodes(loc_nodes, counts):
     for e in range(loc_nodes.shape[1]):
         for k in range(counts[e], loc_nodes.shape[0]):
             loc_nodes[k, e] = loc_nodes[0, e]
-
-
-@numba.njit(cache=True, nogil=True)
-def merge_by_point(pptr, pnodes, pval, pgrad, fptr, fnodes, fval, fgrad):
-    """Concatenate two CSR-by-point tables (particles, then FE nodes)."""
-    npts = len(pptr) - 1
-    dim = pgrad.shape[1]
-    ptr = np.empty(npts + 1, dtype=np.int64)
-    ptr[0] = 0
-    for g in range(npts):
-        ptr[g + 1] = ptr[g] + (pptr[g + 1] - pptr[g]) + (fptr[g + 1] - fptr[g])
-    n = ptr[npts]
-    nodes = np.empty(n, dtype=np.int64)
-    val = np.empty(n)
-    grad = np.empty((n, dim))
-    for g in range(npts):
-        o = ptr[g]
-        for p in range(pptr[g], pptr[g + 1]):
-            nodes[o] = pnodes[p]
-            val[o] = pval[p]
-            for d in range(dim):
-                grad[o, d] = pgrad[p, d]
-            o += 1
-        for p in range(fptr[g], fptr[g + 1]):
-            nodes[o] = fnodes[p]
-            val[o] = fval[p]
-            for d in range(dim):
-                grad[o, d] = fgrad[p, d]
-            o += 1
-    return ptr, nodes, val, grad
 
 
 def cell_layout(ptr, nodes, val, grad, ncells, nq):
@@ -266,7 +236,7 @@ class LayoutBasis(AbstractBasis):
         nc = self.ncomp
         self._element_dofs = element_dofs(self.dofs.nodal_dofs, layout.loc_nodes)
         V, G = layout.V, layout.G
-        if nc == 1:
+        if not isinstance(self.elem, ElementVector):
             self.basis = [(DiscreteField(V[k], G[k]),) for k in range(len(V))]
         else:
             vals, grads = component_views(V, nc), component_views(G, nc)

@@ -18,9 +18,7 @@ symmetric Nitsche terms, assembled on a
 with :math:`\partial_n u = \nabla u \cdot n` (Poisson) or the traction
 :math:`\sigma(u) n` (elasticity, the penalty scaled by :math:`\lambda + 2\mu`).
 ``beta`` must exceed the basis' inverse-inequality constant; 100 is the
-default.  Measured on the n = 2 Poisson study (README): over beta = 10-1000
-the errors at 64^2 cells change by <= 4% (L2) and <= 15% (energy, most at
-10), and the linear patch test is exact for each (tests/test_facet.py).
+default (the errors depend little on it: docs/performance.md).
 
 Examples
 --------

@@ -1,12 +1,10 @@
 """Linear solvers that fit the systems of RK bases, for :func:`skfem.solve`.
 
 A meshfree zone's stiffness has several times the nonzeros per row of an FE
-one (46 against 9 for n = 1, c = 2 on quadrilaterals; 249 against 27 on
-hexahedra), and SuperLU's fill-in grows with them: on pure RK systems its
-time grows like N^1.65 (284 s at 1e6 nodes in 2D), while conjugate gradients
-preconditioned by smoothed-aggregation AMG (pyamg) stay near linear (17 s).
-:func:`solver` returns a callable for ``skfem.solve(..., solver=...)`` that
-picks one or the other.
+one, and SuperLU's fill-in grows with them, while conjugate gradients
+preconditioned by smoothed-aggregation AMG (pyamg) stay near linear in the
+unknowns (figures: docs/performance.md).  :func:`solver` returns a callable
+for ``skfem.solve(..., solver=...)`` that picks one or the other.
 
 Examples
 --------
@@ -31,33 +29,24 @@ from .errors import SolverError
 logger = logging.getLogger(__name__)
 
 #: Systems with at least this many unknowns go to AMG-CG with ``kind="auto"``
-#: (where SuperLU on RK systems starts to cost more than AMG-CG, measured in
+#: (where SuperLU on RK systems starts to cost more than AMG-CG,
 #: ``benchmarks/bench_scale.py``).
 AUTO_ITERATIVE = 50_000
 KINDS = ("auto", "direct", "amg")
 #: Strength of connection of the AMG hierarchy (pyamg's ``strength`` of
 #: ``smoothed_aggregation_solver``): classical (Ruge-Stueben) strength, an
 #: entry is strong if ``|a_ij| >= theta max_{k != i} |a_ik|`` (pyamg's
-#: ``norm="abs"``), at ``theta = 0.1``.  pyamg's
-#: default, ``("symmetric", {"theta": 0.0})``, keeps every nonzero as a strong
-#: connection, so a meshfree zone's wide stencils (46 nonzeros per row for
-#: n = 1, c = 2) give large aggregates there.  Measured (2D Poisson, n = 1,
-#: c = 2, LBI, CG to 1e-10; benchmarks/bench_scale.py): 10% meshfree at 1e6
-#: nodes 19 -> 15 iterations, at 1.6e5 16 -> 14; pure meshfree at 1.6e5
-#: 18 -> 15; Q1 FE unchanged (11 at 1e6, 9 at 1.6e5); elasticity (pure RK,
-#: 30% RK, Q1; 61 x 61 nodes) 58 -> 56, 94 -> 93, 99 -> 99; stretched grids
-#: of aspect 10 (101 x 101) Q1 51 -> 47, directional RK 42 -> 34.
+#: ``norm="abs"``), at ``theta = 0.1``.  pyamg's default, ``("symmetric",
+#: {"theta": 0.0})``, keeps every nonzero as a strong connection, so a meshfree
+#: zone's wide stencils give large aggregates there (iteration counts:
+#: docs/performance.md).
 AMG_STRENGTH = ("classical", {"theta": 0.1})
 #: ``solver("amg", strength="anisotropic")``: evolution strength (Olson,
 #: Schroder and Tuminaro) with ``k = 2`` steps and drop tolerance
 #: ``epsilon = 3``, for stretched cells (directional supports, or Q1 on
 #: stretched grids), where classical strength does not see the strong
-#: direction.  Measured (Poisson, n = 1, c = 2, LBI, CG to 1e-8;
-#: benchmarks/bench_aniso.py), iterations at aspect A = 1, 2, 4, 10, 101 x 101
-#: nodes: directional RK 12, 11, 13, 17 (classical 0.1: 11, 13, 12, 27), Q1 7,
-#: 7, 6, 8 (7, 14, 17, 37); the same ratios on 51 x 51 and 201 x 201.  Not the
-#: default: on isotropic RK systems its setup costs more (pure meshfree, 1.6e5
-#: nodes: AMG-CG 3.3 s against 1.6 s, 17 iterations against 15).
+#: direction.  Not the default: on isotropic RK systems its setup costs more
+#: (iteration counts and timings: docs/performance.md, benchmarks/bench_aniso.py).
 AMG_STRENGTH_ANISOTROPIC = ("evolution", {"k": 2, "epsilon": 3.0})
 #: Names that :func:`solver` takes for ``strength`` besides pyamg's own.
 AMG_PRESETS = {"default": AMG_STRENGTH, "anisotropic": AMG_STRENGTH_ANISOTROPIC}
@@ -150,18 +139,7 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None,
     def solve(A, b, x0=None, **kwargs):
         A = sp.csr_matrix(A)
         b = np.asarray(b, dtype=np.float64)
-        method = kind
-        if kind == "auto":
-            method = "direct"
-            if A.shape[0] >= limit and b.ndim == 1 and is_symmetric(A):
-                try:
-                    _pyamg()
-                    method = "amg"
-                except ImportError:
-                    logger.info("solver('auto'): pyamg is not installed, so %d unknowns "
-                                "go to the direct solver (pip install "
-                                "'skfem-meshfree[amg]' for AMG-CG)", A.shape[0])
-            logger.info("solver('auto'): %s for %d unknowns", method, A.shape[0])
+        method = _auto_method(A, b, limit) if kind == "auto" else kind
         solve.method = method
         if method == "direct":
             solve.iterations = solve.residual = None
@@ -170,6 +148,22 @@ def solver(kind="auto", tol=1e-10, maxiter=1000, B=None, iterative_from=None,
 
     solve.method = solve.iterations = solve.residual = None
     return solve
+
+
+def _auto_method(A, b, limit):
+    """``"amg"`` for a symmetric system of at least ``limit`` unknowns (one
+    right-hand side) where pyamg is installed, else ``"direct"`` (logged)."""
+    method = "direct"
+    if A.shape[0] >= limit and b.ndim == 1 and is_symmetric(A):
+        try:
+            _pyamg()
+            method = "amg"
+        except ImportError:
+            logger.info("solver('auto'): pyamg is not installed, so %d unknowns "
+                        "go to the direct solver (pip install "
+                        "'skfem-meshfree[amg]' for AMG-CG)", A.shape[0])
+    logger.info("solver('auto'): %s for %d unknowns", method, A.shape[0])
+    return method
 
 
 def _amg_cg(A, b, x0, tol, maxiter, B, info, strength=AMG_STRENGTH):

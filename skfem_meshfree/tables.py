@@ -6,7 +6,8 @@ its weight :math:`dx` (quadrature weight times Jacobian, or the smoothing
 cell's measure), the background element it lies in, and a CSR table by point
 of the *scalar* shape functions that are nonzero there: node ids, values and
 gradients.  Vector fields use the scalar table per component through the
-basis' ``nodal_dofs``.
+basis' ``nodal_dofs``.  :func:`merge_by_point` joins two such CSR tables by
+point (the particles', then the FE nodes': eq. 3's two sums).
 
 Orientation: the table is point-major, ``x`` is ``(npoints, dim)`` and ``grad``
 ``(nnz, dim)``; scikit-fem's ``(dim, npoints)`` stays at the API of the bases.
@@ -29,6 +30,7 @@ Examples
 """
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from skfem import ElementVector
 
@@ -182,3 +184,33 @@ def point_table(basis):
         raise TypeError(f"point_table takes a CellBasis or a MeshfreeBasis, not "
                         f"{type(basis).__name__}.")
     return cell_basis_table(basis)
+
+
+@numba.njit(cache=True, nogil=True)
+def merge_by_point(pptr, pnodes, pval, pgrad, fptr, fnodes, fval, fgrad):
+    """Concatenate two CSR-by-point tables (particles, then FE nodes)."""
+    npts = len(pptr) - 1
+    dim = pgrad.shape[1]
+    ptr = np.empty(npts + 1, dtype=np.int64)
+    ptr[0] = 0
+    for g in range(npts):
+        ptr[g + 1] = ptr[g] + (pptr[g + 1] - pptr[g]) + (fptr[g + 1] - fptr[g])
+    n = ptr[npts]
+    nodes = np.empty(n, dtype=np.int64)
+    val = np.empty(n)
+    grad = np.empty((n, dim))
+    for g in range(npts):
+        o = ptr[g]
+        for p in range(pptr[g], pptr[g + 1]):
+            nodes[o] = pnodes[p]
+            val[o] = pval[p]
+            for d in range(dim):
+                grad[o, d] = pgrad[p, d]
+            o += 1
+        for p in range(fptr[g], fptr[g + 1]):
+            nodes[o] = fnodes[p]
+            val[o] = fval[p]
+            for d in range(dim):
+                grad[o, d] = fgrad[p, d]
+            o += 1
+    return ptr, nodes, val, grad

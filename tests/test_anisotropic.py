@@ -20,10 +20,11 @@ from skfem.models.poisson import laplace
 import skfem_meshfree.basis as mfb
 from skfem_meshfree import MeshfreeFacetBasis, SupportTooLargeError
 from skfem_meshfree import neighbours as nb
-from skfem_meshfree.kernels import window
+from skfem_meshfree.errors import InconsistentMomentError
 from skfem_meshfree.nitsche import nitsche_laplace, nitsche_laplace_load
-from skfem_meshfree.rk import coupled_shape_functions
-from skfem_meshfree.shape import InconsistentMomentError
+from skfem_meshfree.shape.rk import coupled_kernel, coupled_shape_functions
+from skfem_meshfree.shape.rk_linear import values_2d_linear, values_3d_linear
+from skfem_meshfree.shape.windows import window
 from skfem_meshfree.zones import (
     SupportOverlapWarning,
     Zone,
@@ -272,8 +273,7 @@ def test_directional_window_gradient_and_shape(kernel):
 
 
 def test_kernels_release_the_gil_and_threads_give_the_same_functions():
-    from skfem_meshfree import rk
-    for f in (rk._coupled_kernel, rk._values_2d_linear, nb._filter_candidates):
+    for f in (coupled_kernel, values_2d_linear, values_3d_linear, nb.filter_candidates):
         assert f.targetoptions.get("nogil") is True
     m = grid(21, 4.0, jitter=0.2)
     xp = m.p.T

@@ -2,11 +2,13 @@
 import numpy as np
 import pytest
 import skfem
+from skfem import LinearForm
 from skfem.helpers import dot, grad
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 from skfem.models.poisson import laplace, mass
 
 from skfem_meshfree import MeshfreeBasis, set_fast_assembly
+from skfem_meshfree.assembly import cached_verdict
 
 from .helpers import element_for, make_mesh, with_zones
 
@@ -73,92 +75,12 @@ def test_fe_bases_are_untouched():
     assert (fast != slow).nnz == 0
 
 
-@pytest.mark.parametrize("ncomp", [1, 2])
-def test_contraction_by_row_ranges_in_threads_is_the_one_thread_sum(ncomp):
-    """Threads take ranges of rows and the cells touching them; every entry
-    still gets its cells' terms in cell order, so the matrix is the same to
-    the last bit for any thread count (and equals the plain cell-by-cell sum
-    of the module's first kernel, which the one-thread path is)."""
-    from skfem_meshfree import assembly as A
-    m = make_mesh("quad", n=16, jitter=0.2)
-    e = skfem.ElementQuad1() if ncomp == 1 else skfem.ElementVector(skfem.ElementQuad1())
-    b = MeshfreeBasis(m, e, elements=np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0])
-    form = laplace if ncomp == 1 else linear_elasticity(*lame_parameters(1.0, 0.3))
-    D = A.jet_matrix(form, b, A._parameters(form, b, {}))
-    indptr, indices = A.node_pattern(b)
-    lay = b.layout
-
-    def run(threads):
-        out = np.zeros((len(indices), ncomp, ncomp))
-        A._accumulate(lay.loc_nodes, lay.counts, lay.V, lay.G, D, ncomp, indptr, indices,
-                      out, threads=threads)
-        return out
-
-    ref = run(1)
-    assert np.abs(ref).max() > 0
-    for threads in (2, 3, 7):
-        assert np.array_equal(run(threads), ref)
-
-
-@pytest.mark.parametrize("kind", ["quad", "tri", "hex"])
-def test_node_pattern_is_the_cells_connectivity_with_any_threads(kind):
-    """The node-pair pattern (rows in ranges, one per thread) is the sparsity of
-    C^T C, C the cells' incidence of their local functions, each row ascending,
-    with 1, 2, 3 or more threads than rows ranges can use."""
-    import scipy.sparse as sp
-
-    from skfem_meshfree import assembly as A
-    m = make_mesh(kind, 8 if kind != "hex" else 4, 0.2)
-    zone = np.nonzero(m.p[0, m.t].mean(axis=0) < 0.6)[0]
-    b = MeshfreeBasis(m, element_for(kind), elements=zone)
-    lay = b.layout
-    rows = np.repeat(np.arange(lay.ncells), lay.counts)
-    cols = np.concatenate([lay.loc_nodes[:c, e] for e, c in enumerate(lay.counts)])
-    C = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(lay.ncells, m.nvertices))
-    ref = (C.T @ C).tocsr()
-    ref.sort_indices()
-    for threads in (1, 2, 3, 64):
-        indptr, indices = A._pattern(lay.loc_nodes, lay.counts, m.nvertices, threads=threads)
-        assert np.array_equal(indptr, ref.indptr) and np.array_equal(indices, ref.indices)
-
-
-def test_contraction_does_not_depend_on_the_order_of_a_cells_functions():
-    """The kernel walks a pattern row where a cell's columns ascend (the
-    layout's unions do) and bisects it where they do not: the same matrix to
-    the last bit with each cell's local functions in a random order."""
-    from skfem_meshfree import assembly as A
-    m = make_mesh("quad", n=10, jitter=0.2)
-    b = MeshfreeBasis(m, skfem.ElementVector(skfem.ElementQuad1()))
-    form = linear_elasticity(*lame_parameters(1.0, 0.3))
-    D = A.jet_matrix(form, b, A._parameters(form, b, {}))
-    indptr, indices = A.node_pattern(b)
-    lay = b.layout
-    assert np.all(np.diff(lay.loc_nodes[:lay.counts.min()], axis=0) > 0)
-    loc, V, G = lay.loc_nodes.copy(), lay.V.copy(), lay.G.copy()
-    rng = np.random.default_rng(0)
-    for e in range(lay.ncells):
-        p = rng.permutation(lay.counts[e])
-        loc[:len(p), e], V[:len(p), e], G[:len(p), :, e] = (
-            loc[p, e], V[p, e], G[p, :, e])
-    out = []
-    for args in ((lay.loc_nodes, lay.V, lay.G), (loc, V, G)):
-        o = np.zeros((len(indices), 2, 2))
-        A._accumulate(args[0], lay.counts, args[1], args[2], D, 2, indptr, indices, o,
-                      threads=1)
-        out.append(o)
-    assert not np.array_equal(loc, lay.loc_nodes)
-    assert np.abs(out[0]).max() > 0 and np.array_equal(out[0], out[1])
-
-
 @pytest.mark.parametrize("vector", [False, True])
 def test_linear_forms_take_the_jet_path_and_match_the_generic_one(vector):
     """Linear forms are contracted from their values on unit jets: the same
     vector as scikit-fem's path to round-off (the point measure is multiplied
     in another order); forms that are not linear in v (affine, quadratic) go
     to the generic path and give exactly its vector."""
-    from skfem import LinearForm
-
-    from skfem_meshfree import assembly as A
     m = make_mesh("quad", n=12, jitter=0.2)
     el = skfem.ElementQuad1()
     if vector:
@@ -182,7 +104,7 @@ def test_linear_forms_take_the_jet_path_and_match_the_generic_one(vector):
             ref_local = f.elemental(b).tolocal() if name in linear else None
         finally:
             set_fast_assembly(prev)
-        ok = A._LINEAR_VERDICTS[b][f.form][0]
+        ok = cached_verdict(f, b)[0]
         assert ok == (name in linear), name
         if ok:
             assert np.abs(fast - ref).max() <= 1e-13 * np.abs(ref).max(), name

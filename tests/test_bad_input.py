@@ -1,4 +1,4 @@
-"""Bad inputs and hard cases (issue 9): every case gets the exact error class
+"""Bad inputs and hard cases: every case gets the exact error class
 and a key phrase of its message, or the right answer; none comes back silent.
 
 Each case is small: the whole module runs in a few seconds.
@@ -465,7 +465,7 @@ def test_quad_facet_basis_is_translation_and_scale_invariant(scale, offset):
 
 
 def test_inverse_map_marks_points_it_cannot_map():
-    from skfem_meshfree.checks import inverse_map
+    from skfem_meshfree.geometry import inverse_map
     m = grid(2)
     X = inverse_map(m, QUAD, np.array([[0.25, 40.0], [0.25, -30.0]]), np.array([0, 0]))
     assert np.allclose(X[:, 0], [0.5, 0.5]) and np.isnan(X[:, 1]).all()

@@ -1,4 +1,4 @@
-"""The fast path's COO blocks (skfem_meshfree.coo): CSR straight from the
+"""The fast path's COO blocks (skfem_meshfree/assembly/coo.py): CSR straight from the
 pattern, sums of blocks as CSR sums, the same matrices as scikit-fem's stacked
 route."""
 import numpy as np
@@ -9,7 +9,7 @@ from skfem.assembly.form.coo_data import COOData
 from skfem.helpers import ddot, dot, grad, sym_grad
 
 from skfem_meshfree import MeshfreeBasis
-from skfem_meshfree.coo import COOSum, PatternCOO
+from skfem_meshfree.assembly.coo import COOSum, PatternCOO
 
 
 @BilinearForm
@@ -31,7 +31,8 @@ def _zone(mesh, e, frac=0.4):
 
 def _stacked(form, bases):
     """scikit-fem's route: the blocks' triplets stacked, then one tocsr."""
-    return sum(COOData(*form._assemble(b)) for b in bases).tocsr()
+    blocks = [form.coo_data(b) for b in bases]
+    return sum(COOData(c.indices, c.data, c.shape, None) for c in blocks).tocsr()
 
 
 CASES = [
@@ -199,7 +200,7 @@ def test_bases_by_keyword_and_replace_and_owned_arrays():
     assert (asm(laplace_mass, mf, vbasis=mf) != K).nnz == 0
     assert isinstance(laplace_mass.coo_data(ubasis=mf), PatternCOO)
     cross = asm(laplace_mass, mf, vbasis=mf2)
-    ref = COOData(*laplace_mass._assemble(mf, mf2)).tocsr()
+    ref = laplace_mass.coo_data(mf, mf2).tocsr()  # two bases: the generic path
     assert abs(cross - ref).max() == 0.0
     c = laplace_mass.coo_data(mf)
     r = dataclasses.replace(c, data=2.0 * c.data)
@@ -209,3 +210,11 @@ def test_bases_by_keyword_and_replace_and_owned_arrays():
     A *= 10.0
     A.data[:] = -1.0
     assert (c.tocsr() != K).nnz == 0
+
+
+def test_the_old_module_path_is_an_alias():
+    from skfem_meshfree import coo as old
+    from skfem_meshfree.assembly import coo
+    assert old.__doc__.startswith("Deprecated alias")
+    for name in ("BlockCOO", "COOSum", "PatternCOO"):
+        assert getattr(old, name) is getattr(coo, name)

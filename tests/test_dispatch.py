@@ -1,29 +1,31 @@
-"""The guarded assembly dispatch (skfem_meshfree/assembly.py).
+"""The guarded assembly dispatch (skfem_meshfree/assembly/dispatch.py).
 
-scikit-fem's private API it relies on is what we expect; the fast path is
-taken for bilinear forms and refused (with a warning) for others; elemental
-matrices come from the generic path; forms reading second derivatives get a
-clear error; the bilinearity verdicts are cached without keeping anything alive.
+The fast path is taken for bilinear forms and refused (with a warning) for
+others; elemental matrices come from the generic path; forms reading second
+derivatives get a clear error; the verdicts of both form kinds are cached in
+one cache without keeping anything alive; ``set_fast_assembly`` is a function
+and a context manager.  (scikit-fem's private API: tests/test_skfem_hooks.py.)
 """
 import gc
-import inspect
 import warnings
 import weakref
 
 import numpy as np
 import pytest
 import skfem
-from skfem.assembly.form.bilinear_form import BilinearForm
+from skfem import BilinearForm, LinearForm
 from skfem.assembly.form.coo_data import COOData
-from skfem.assembly.form.form import Form, FormExtraParams
-from skfem.element import DiscreteField
 from skfem.helpers import dd, ddot, dot, grad
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 from skfem.models.poisson import laplace, mass
 
 from skfem_meshfree import MeshfreeBasis, NonBilinearFormWarning, set_fast_assembly
-from skfem_meshfree import assembly as A
-from skfem_meshfree.assembly import MeshfreeDerivativeError, assemble_bilinear
+from skfem_meshfree.assembly import (
+    MeshfreeDerivativeError,
+    assemble_bilinear,
+    cached_verdict,
+    fast_assembly_enabled,
+)
 
 from .helpers import element_for, make_mesh, with_zones
 
@@ -51,60 +53,6 @@ def counting(fun):
         return fun(u, v, w)
 
     return BilinearForm(form), calls
-
-
-# -- scikit-fem's private API --------------------------------------------------
-
-def test_scikit_fem_private_signature_is_what_the_dispatch_expects():
-    gen = BilinearForm._assemble.__wrapped__
-    assert gen is A._generic_assemble
-    assert gen.__qualname__ == "BilinearForm._assemble"
-    assert gen.__module__ == "skfem.assembly.form.bilinear_form"
-    params = list(inspect.signature(gen).parameters.values())
-    assert [p.name for p in params] == ["self", "ubasis", "vbasis", "kwargs"]
-    assert params[2].default is None
-    assert params[3].kind is inspect.Parameter.VAR_KEYWORD
-    # its return value: (indices, data, shape, local_shape), in COOData's order
-    m = make_mesh("quad", 3)
-    fe = skfem.Basis(m, element_for("quad"))
-    out = gen(laplace, fe)
-    assert isinstance(out, tuple) and len(out) == 4
-    indices, data, shape, local_shape = out
-    assert indices.shape == (2, data.size)
-    assert tuple(shape) == (fe.N, fe.N)
-    assert tuple(local_shape) == (fe.Nbfun, fe.Nbfun)
-    assert [f.name for f in COOData.__dataclass_fields__.values()] == [
-        "indices", "data", "shape", "local_shape"]
-    assert COOData(*out).tolocal().shape == (fe.nelems, fe.Nbfun, fe.Nbfun)
-    assert abs(COOData(*out).tocsr() - skfem.asm(laplace, fe)).max() == 0.0
-    # Form._normalize_asm_kwargs(w, basis): a staticmethod that interpolates DOF arrays
-    assert isinstance(inspect.getattr_static(Form, "_normalize_asm_kwargs"), staticmethod)
-    assert list(inspect.signature(Form._normalize_asm_kwargs).parameters) == ["w", "basis"]
-    w = Form._normalize_asm_kwargs({"k": np.ones(fe.N), "c": 2.0}, fe)
-    assert isinstance(w["k"], DiscreteField) and w["k"].shape == fe.dx.shape
-    assert w["c"] == 2.0
-    # FormExtraParams: the dict with attribute access that forms get as w
-    assert issubclass(FormExtraParams, dict)
-    assert FormExtraParams({"a": 1}).a == 1
-    # DiscreteField(value, grad) and the higher derivatives it may carry
-    f = DiscreteField(np.zeros((2, 3)), np.ones((2, 2, 3)))
-    assert f.shape == (2, 3) and f.grad.shape == (2, 2, 3)
-    for name in A.HIGHER_DERIVATIVES:
-        assert name in DiscreteField._extra_attrs and getattr(f, name) is None
-    # asm goes through coo_data, elemental through the wrapped entry points
-    assert "coo_data" in inspect.getsource(skfem.asm)
-    assert "self._assemble(" in inspect.getsource(Form.coo_data)
-    assert BilinearForm.elemental.__wrapped__ is Form.elemental
-    # coo_data and assemble are wrapped to return the fast path's PatternCOO;
-    # asm's default ``to`` sums the blocks (``sum``: 0 + first + ...) and asks
-    # for ``todefault()``, which is where a COOSum adds CSR matrices
-    assert BilinearForm.coo_data.__wrapped__ is Form.coo_data
-    gen_matrix = BilinearForm.assemble.__wrapped__
-    assert gen_matrix.__qualname__ == "BilinearForm.assemble"
-    assert "COOData._assemble_scipy_csr(*self._assemble(" in inspect.getsource(gen_matrix)
-    to = inspect.signature(skfem.asm).parameters["to"].default
-    assert "sum(" in inspect.getsource(to) and "todefault()" in inspect.getsource(to)
-    assert "self.__add__(other)" in inspect.getsource(COOData.__radd__)
 
 
 def test_asm_takes_the_fast_path_and_checks_once_per_form_and_basis():
@@ -170,15 +118,65 @@ def test_bilinear_forms_pass_the_check(vector):
 def test_the_verdict_cache_keeps_nothing_alive():
     mf = meshfree()
     form = BilinearForm(lambda u, v, w: u * v)
+    assert cached_verdict(form, mf) is None
     skfem.asm(form, mf)
-    assert form.form in A._VERDICTS[mf]
+    assert cached_verdict(form, mf) == (True, "")
     refs = weakref.ref(mf), weakref.ref(form.form)
-    gc.collect()
-    n = len(A._VERDICTS)
     del mf, form
     gc.collect()
     assert refs[0]() is None and refs[1]() is None
-    assert len(A._VERDICTS) == n - 1
+
+
+def test_one_cache_holds_both_form_kinds_apart():
+    """One function, assembled as a bilinear and as a linear form on the same
+    basis: each kind has its own verdict (here: bilinear, but not linear)."""
+    mf = meshfree()
+
+    def fun(*args):
+        return args[0] * args[-2] if len(args) == 3 else args[0] * args[0]
+
+    bf, lf = BilinearForm(fun), LinearForm(fun)
+    skfem.asm(bf, mf)
+    assert cached_verdict(lf, mf) is None
+    skfem.asm(lf, mf)
+    assert cached_verdict(bf, mf)[0] and not cached_verdict(lf, mf)[0]
+    assert "differs from the jet contraction" in cached_verdict(lf, mf)[1]
+
+
+def test_the_warning_points_at_the_caller():
+    mf = meshfree()
+    with pytest.warns(NonBilinearFormWarning) as rec:
+        skfem.asm(BilinearForm(lambda u, v, w: np.maximum(u, 0) * v), mf)
+    assert rec[0].filename == __file__
+
+
+def test_set_fast_assembly_is_a_function_and_a_context_manager():
+    assert fast_assembly_enabled()
+    prev = set_fast_assembly(False)
+    try:
+        assert prev == True and bool(prev) and repr(prev) == "True"  # noqa: E712
+        assert not fast_assembly_enabled()
+        with set_fast_assembly(True) as before:
+            assert fast_assembly_enabled() and not before
+            with set_fast_assembly(False):
+                assert not fast_assembly_enabled()
+            assert fast_assembly_enabled()
+        assert not fast_assembly_enabled()
+    finally:
+        assert set_fast_assembly(prev) == False  # noqa: E712
+    assert fast_assembly_enabled()
+    with pytest.raises(KeyError):
+        with set_fast_assembly(False):
+            raise KeyError("restored on errors too")
+    assert fast_assembly_enabled()
+    mf = meshfree()
+    form, calls = counting(lambda u, v, w: dot(grad(u), grad(v)))
+    with set_fast_assembly(False):
+        slow = skfem.asm(form, mf)
+    assert len(calls) == mf.Nbfun ** 2  # the generic path
+    fast = skfem.asm(form, mf)
+    assert len(calls) == mf.Nbfun ** 2 + 3 ** 2 + 1  # the jets and the check
+    assert abs(fast - slow).max() <= 1e-13 * abs(slow).max()
 
 
 # -- elemental matrices --------------------------------------------------------
@@ -199,12 +197,6 @@ def test_elemental_and_tolocal_work_on_a_meshfree_basis(vector):
     assert np.array_equal(local, ref.tolocal())
     K = skfem.asm(form, mf)
     assert abs(coo.tocsr() - K).max() <= 1e-13 * abs(K).max()
-
-
-def test_elemental_of_fe_bases_is_unchanged():
-    fe = skfem.Basis(make_mesh("quad", 3), element_for("quad"))
-    ref = COOData(*A._generic_assemble(laplace, fe))
-    assert np.array_equal(laplace.elemental(fe).tolocal(), ref.tolocal())
 
 
 # -- derivatives a meshfree basis does not have ---------------------------------

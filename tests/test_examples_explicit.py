@@ -170,3 +170,14 @@ def test_forging_run_reports_a_step_collapse(tmp_path):
     s, force = data[0], data[1]
     assert s[-1] == pytest.approx(f["stroke in"]) and force[-1] > 0
     assert fg.steps_to(data, f["stroke in"]) <= out["steps"]
+
+
+def test_step_loop_by_hand_is_the_run():
+    """examples/step_loop.py: CentralDifference driven by hand for 100 steps
+    (plasticity, a penalty contact) gives Model.run's state to the last bit."""
+    diff, run_model, hand_model = load_example("step_loop").main(100)
+    assert diff["steps"] == (100, 100)
+    for k in ("displacement", "velocity", "history", "internal energy", "contact work"):
+        assert diff[k] == 0.0, k
+    assert diff["max effective plastic strain"] > 0.1
+    assert diff["contact force on the tool"][1] > 0.0

@@ -4,7 +4,7 @@ Errors are maximum nodal errors divided by max|u| (8-point Gauss per cell,
 the figure scheme).  Measured, 12 particles: k = 1: 0.0012 / 0.0160 (order 1,
 consistent / lumped), 0.0002 / 0.0007 (order 2); k = 3: 0.036 / 0.255
 (order 1), 0.0046 / 0.038 (order 2).  In absolute terms these are the
-independent check's 0.002, 0.027, 0.038, 0.27 and 0.04 (METHOD.md).
+independent check's 0.002, 0.027, 0.038, 0.27 and 0.04 (of the method notes).
 
 Margins: each bound sits at least 20% away from the measured value (k = 1
 lumped, 0.016 against 2%, is the tightest), so a real change of the method
@@ -45,7 +45,7 @@ def test_k3_order2_wins_lumped_accuracy_back(runs):
 
 
 def test_matches_the_independent_check(runs):
-    """METHOD.md's 8-point Gauss figures (absolute max nodal error)."""
+    """The independent check's 8-point Gauss figures (absolute max nodal error)."""
     ref = {(1.0, 1, "consistent"): 0.002, (1.0, 1, "lumped"): 0.027,
            (3.0, 1, "consistent"): 0.035, (3.0, 1, "lumped"): 0.28,
            (3.0, 2, "lumped"): 0.04}

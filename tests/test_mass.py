@@ -52,3 +52,27 @@ def test_vector_mass_per_component(which):
     for c in range(2):
         assert np.isclose(ml[nd[c]].sum(), 3.0, rtol=1e-12)
     assert np.allclose(M @ np.ones(M.shape[0]), ml, rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["line", "quad"])
+def test_vector_lumped_mass_is_the_scalar_one_per_component(kind):
+    """A vector meshfree basis' lumped mass is, component by component, the
+    scalar basis' (also for ``ElementVector`` of a 1D element, whose local
+    functions carry their component axis of length 1)."""
+    import warnings
+
+    from skfem_meshfree import NonBilinearFormWarning
+    m = with_zones(make_mesh(kind, 6, 0.0 if kind == "line" else 0.2, 4))
+    e = element_for(kind)
+    scalar = MeshfreeBasis(m, e, intorder=4)
+    vector = MeshfreeBasis(m, skfem.ElementVector(e), intorder=4)
+    assert vector.basis[0][0].value.shape[0] == m.dim()
+    with warnings.catch_warnings():  # fast or generic assembly, the same masses
+        warnings.simplefilter("ignore", NonBilinearFormWarning)
+        ml = lumped_mass(vector, rho)
+        M = consistent_mass(vector, rho)
+    ref = lumped_mass(scalar, rho)
+    assert (ml > 0).all()
+    for c in range(m.dim()):
+        assert np.allclose(ml[vector.nodal_dofs[c]], ref, rtol=1e-12, atol=1e-15)
+    assert np.allclose(M @ np.ones(M.shape[0]), ml, rtol=1e-12, atol=1e-15)

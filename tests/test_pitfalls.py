@@ -1,4 +1,4 @@
-"""The pitfalls of METHOD.md section 1."""
+"""The pitfalls of the method (see docs/method.md, section 1)."""
 import numpy as np
 import pytest
 import skfem

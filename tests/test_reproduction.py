@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skfem_meshfree import MeshfreeBasis
-from skfem_meshfree.rk import monomial_exponents
+from skfem_meshfree.shape.moments import monomial_exponents
 
 from .helpers import element_for, make_mesh, random_points, with_zones
 

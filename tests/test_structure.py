@@ -1,4 +1,4 @@
-"""The split of MeshfreeBasis (issue 8): zone, shape functions, layout, nodal
+"""The split of MeshfreeBasis: zone, shape functions, layout, nodal
 transform and the scikit-fem adapter, and who may read what."""
 import dataclasses
 import gc
@@ -102,52 +102,6 @@ def test_layout_is_read_only_and_the_pattern_cache_lives_in_assembly():
 
 # -- the zone's own facets and edges (no whole-mesh topology) --------------------
 
-@pytest.mark.parametrize("kind", ["line", "tri", "quad", "tet", "hex"])
-def test_zone_topology_numbers_the_zone_entities_as_the_mesh_does(kind):
-    from skfem_meshfree.neighbours import mesh_edges
-    from skfem_meshfree.zones import ZoneTopology
-    m = make_mesh(kind, n=6, jitter=0.2)
-    rng = np.random.default_rng(1)
-    tind = np.sort(rng.choice(m.nelements, m.nelements // 3, replace=False))
-    top = ZoneTopology(m, tind)
-    # the facets of tind, in the mesh's order: ranks within any subset agree
-    used = np.unique(m.t2f[:, tind])
-    # nodes ascending (scikit-fem lists a hexahedron's facet in cycle order)
-    assert np.array_equal(top.facets, np.sort(m.facets[:, used], axis=0))
-    assert np.array_equal(top.t2f(), np.searchsorted(used, m.t2f[:, tind]))
-    sub = tind[::3]
-    assert np.array_equal(used[top.t2f(sub)], m.t2f[:, sub])
-    if m.dim() > 1:
-        e = mesh_edges(m)
-        if m.dim() == 3:
-            e = m.edges[:, np.unique(m.t2e[:, tind])]
-        else:
-            e = e[:, used]
-        assert np.array_equal(np.unique(top.edges, axis=1), np.unique(e, axis=1))
-    with pytest.raises(ValueError, match="not one of its elements"):
-        top.positions(np.setdiff1d(np.arange(m.nelements), tind)[:1])
-
-
-def test_unique_edges_is_numpys_unique_of_the_edge_keys():
-    """The linear-time edge numbering (a counting sort by the low node)
-    gives np.unique's order and inverse, also for a node of many edges (its
-    own sort past 32) and for no edges."""
-    from skfem_meshfree.zones import unique_edges
-    rng = np.random.default_rng(3)
-    n = 60
-    a = np.concatenate([rng.integers(0, n, 4000), np.zeros(200, dtype=np.int64)])
-    b = np.concatenate([rng.integers(0, n, 4000), rng.integers(0, n, 200)])
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    e, inv = unique_edges(lo, hi, n)
-    u, ref = np.unique(lo * n + hi, return_inverse=True)
-    assert np.array_equal(e, np.array([u // n, u % n])) and np.array_equal(inv, ref.ravel())
-    assert (lo == 0).sum() > 32  # node 0's bucket took the sort
-    e0, inv0 = unique_edges(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 5)
-    assert e0.shape == (2, 0) and inv0.shape == (0,)
-    with pytest.raises(ValueError, match=r"node numbers must lie in \[0, 60\)"):
-        unique_edges(lo, hi + 1, n)
-
-
 @pytest.mark.parametrize("boundary", ["fe", "interface"])
 @pytest.mark.parametrize("kind", ["tri", "quad", "hex"])
 def test_a_zone_builds_no_facets_of_the_whole_mesh(kind, boundary):
@@ -155,7 +109,7 @@ def test_a_zone_builds_no_facets_of_the_whole_mesh(kind, boundary):
     scikit-fem's ``mesh.facets`` (built over the whole mesh) stay unbuilt, and
     the particles, FE nodes, spacings, supports and layout are those built
     with the mesh's facets, to the last bit."""
-    from skfem_meshfree.zones import ZoneTopology
+    from skfem_meshfree.topology import ZoneTopology
 
     def build(m):
         el = {"tri": skfem.ElementTriP1, "quad": skfem.ElementQuad1,

@@ -3,8 +3,26 @@
 Total Lagrangian, Lagrangian kernels, central differences with the row-sum
 lumped mass; finite-strain materials; energies, stable step, ParaView output.
 See :class:`Model` and the README section "Explicit dynamics".
+
+The parts a step loop of one's own is made of: :class:`CentralDifference`
+(one step), :class:`State`, :class:`StepControl` and the ``ZoneForce`` of each
+zone (``Model.zone_forces``); ``examples/step_loop.py`` drives them by hand.
+Material laws: :class:`Material` subclasses (one with a numba ``stress``
+function is a law of its own); contact methods: ``add_contact(method=...)``
+with the classes of :mod:`.contact`.
 """
-from .contact import RigidCircle, RigidCylinder, RigidPlane, RigidPolyline, RigidSphere
+from .contact import (
+    ContactMethod,
+    ContactView,
+    RigidCircle,
+    RigidCylinder,
+    RigidPlane,
+    RigidPolyline,
+    RigidSphere,
+)
+from .errors import InvertedElementError, SimulationError, StableStepCollapseError
+from .integrator import CentralDifference
+from .kinematics import smooth_ramp
 from .materials import (
     J2Plasticity,
     LinearElastic,
@@ -12,16 +30,14 @@ from .materials import (
     NeoHookean,
     StVenantKirchhoff,
 )
-from .model import (
-    InvertedElementError,
-    Model,
-    Result,
-    SimulationError,
-    StableStepCollapseError,
-    smooth_ramp,
-)
+from .model import Model
+from .record import Result
+from .run import StepControl
+from .state import EnergyAccount, State
 
 __all__ = ["Model", "Result", "Material", "LinearElastic", "StVenantKirchhoff", "NeoHookean",
            "J2Plasticity", "SimulationError", "InvertedElementError", "StableStepCollapseError",
            "smooth_ramp",
-           "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline"]
+           "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline",
+           "CentralDifference", "State", "EnergyAccount", "StepControl", "ContactMethod",
+           "ContactView"]

@@ -1,43 +1,42 @@
 r"""The critical time step :math:`\Delta t_{crit} = 2 / \sqrt{\lambda_{max}(M^{-1}K)}`.
 
 Element-size rules do not exist for particles and are unsafe at large strain
-(METHOD.md, section 3), so the largest eigenvalue is estimated from the model
-itself, matrix-free: :math:`K v` is the directional derivative of the internal
-force (central differences of the fused force kernel in *probe* mode: no
+(see docs/method.md, section 3), so the largest eigenvalue is estimated from
+the model itself, matrix-free: :math:`K v` is the directional derivative of
+the internal force (differences of the fused force kernel in *probe* mode: no
 history update, J2 answers with its elastic trial response, i.e. the elastic
 tangent at the current plastic state).
 
-The iteration is Lanczos in the M-inner product (power iteration on
-:math:`M^{-1}K` with the Krylov space kept, which converges on the extreme
-eigenvalue many times faster), with full reorthogonalization.  Its Ritz value
-:math:`\theta` lies *below* :math:`\lambda_{max}`, so a plain power iteration
-gives a step that is too large.  The returned value is :math:`\theta + \rho`
-with :math:`\rho = \beta_k |s_k|` the residual norm of the Ritz pair: an
-eigenvalue lies in :math:`[\theta - \rho, \theta + \rho]` (Krylov-Bogoliubov),
-so once the pair has converged on the top of the spectrum the estimate is an
-upper bound of :math:`\lambda_{max}` and the step a lower bound of the
-critical one.  A warm start from the previous Ritz vector makes re-estimates
-cheap, but it converges on the old mode: when the critical mode moves (in the
-Taylor bar, from the far end to the impact face as the face flattens) the
-short iteration stops on the old one, and :math:`\theta + \rho` bounds that
-mode's eigenvalue, not :math:`\lambda_{max}` (measured: an estimate of 0.098
-us where the stable step was 0.085).  The run therefore adds, to the warm
-start, as much again of random motion on the cells whose frequency proxy has
-grown most (``focus`` of :meth:`Model.stable_time_step`).
+The iteration is Lanczos in the M-inner product with full
+reorthogonalization.  Its Ritz value :math:`\theta` lies *below*
+:math:`\lambda_{max}`; the returned value is :math:`\theta + \rho` with
+:math:`\rho = \beta_k |s_k|` the residual norm of the Ritz pair: an
+eigenvalue lies in :math:`[\theta - \rho, \theta + \rho]`
+(Krylov-Bogoliubov), so once the pair has converged on the top of the
+spectrum the estimate is an upper bound of :math:`\lambda_{max}` and the
+step a lower bound of the critical one.  A warm start from the previous Ritz
+vector makes re-estimates cheap; since it converges on the old mode, the run
+adds to it as much again of random motion on the cells whose frequency proxy
+has grown most (``focus`` of :meth:`StableStep.estimate`).
 
 Between estimates :class:`StepFollower` predicts the step from a per-cell
 frequency proxy that the force kernels return every step (at no extra pass),
 and asks for a new estimate once the prediction has fallen by
-``reestimate_strain``.
+``reestimate_strain``.  :class:`StableStep` holds the estimate's state (warm
+start, last info, the run's follower); :func:`collapse_error` names the cell
+where the step collapsed.
 """
 import numba
 import numpy as np
 from scipy.linalg import eigh_tridiagonal
 
+from .errors import StableStepCollapseError
+
+__all__ = ["lanczos_max", "StepFollower", "StableStep", "collapse_error"]
+
 # The vector operations of the iteration are numba loops, not BLAS: a
-# multithreaded BLAS spins its threads after every call, and on a machine with
-# few cores they take the time of the force kernels that follow (measured: an
-# iteration cost 3.9 force evaluations instead of 1.1 on 2 shared cores).
+# multithreaded BLAS spins its threads after every call, taking the cores from
+# the force kernels that follow.
 
 @numba.njit(cache=True)
 def _dot(a, b):
@@ -139,7 +138,7 @@ def lanczos_max(apply_K, mass_apply, mass_solve, v0, maxiter=40, tol=1e-3):
 
 
 class StepFollower:
-    r"""The stable step between Lanczos estimates (:meth:`Model.run`).
+    r"""The stable step between Lanczos estimates (:func:`.run.run`).
 
     Every step the force kernels give each cell's mean frequency proxy
     :math:`\omega_c` (:func:`~.materials.frequency_proxy`: the squared
@@ -221,3 +220,132 @@ class StepFollower:
                 self.threshold = min(1.5 * self.threshold, self.fall)
         self.dt_est, self.n_est = dt_new, nstep
         self.calibrate(omegas)
+
+
+class StableStep:
+    """The stable-step estimate of a model: Lanczos on :math:`M^{-1}K` with a
+    warm start from the last Ritz vector.
+
+    Parameters
+    ----------
+    force : callable
+        ``force(d)``: the internal force (nnodes, dim) at coefficients d,
+        history untouched (probe mode).
+    mass : Mass
+        Its ``active`` nodes and ``on_free(free)`` products.
+    contacts : list
+        Contact methods (the live list of the model): their
+        ``stiffness_times(d, v)`` enter every product, and ``estimated(d)`` is
+        called once after each estimate.
+    extent : float
+        The model's largest extent (the scale of the difference step).
+
+    Attributes
+    ----------
+    follower : StepFollower or None
+        The step prediction of the last run.
+    """
+
+    def __init__(self, force, mass, contacts, extent):
+        self.force, self.mass, self.contacts, self.extent = force, mass, contacts, extent
+        self._ritz = None
+        self._info = None
+        self.follower = None
+
+    @property
+    def ritz(self):
+        """The last Ritz vector (over the free DOFs; the next warm start) or ``None``."""
+        return self._ritz
+
+    @property
+    def info(self):
+        """``theta``, ``rho``, ``iterations`` of the last estimate (``None`` before one)."""
+        return self._info
+
+    def forget(self):
+        """Start the next estimate cold (the model changed)."""
+        self._ritz = None
+
+    def fork(self):
+        """A :class:`StableStep` on the same model with its own copy of the warm
+        start (for estimates that must not change this one's)."""
+        other = StableStep(self.force, self.mass, self.contacts, self.extent)
+        other._ritz = self._ritz
+        return other
+
+    def estimate(self, d, fixed, maxiter=40, tol=1e-3, f0=None, focus=None):
+        r"""Critical step :math:`2/\sqrt{\lambda_{max}(M^{-1}K)}` at coefficients
+        ``d`` with the DOFs ``fixed`` (nnodes, dim) held, no safety factor.
+        ``f0``: the internal force at ``d`` if known; ``focus`` (nnodes,):
+        weights of a random part added to the warm start."""
+        free = self.mass.active[:, None] & ~fixed
+        nfree = int(free.sum())
+        if nfree == 0:
+            return np.inf
+        ext = self.extent
+        d0 = d.copy()
+        if f0 is None:
+            f0 = self.force(d0)
+
+        def apply_K(v):  # forward difference: one force evaluation per product
+            vv = np.zeros(fixed.shape)
+            vv[free] = v
+            h = 1e-7 * ext / max(np.abs(v).max(), 1e-300)
+            out = (self.force(d0 + h * vv) - f0) / h
+            for ct in self.contacts:
+                out += ct.stiffness_times(d, vv)
+            return out[free]
+
+        mass_apply, mass_solve = self.mass.on_free(free)
+        v0 = self._start_vector(nfree, free, focus, mass_apply)
+        lam, vec, info = lanczos_max(apply_K, mass_apply, mass_solve, v0, maxiter, tol)
+        self._ritz = vec
+        self._info = info
+        for ct in self.contacts:
+            ct.estimated(d)
+        if not lam > 0:
+            return np.inf
+        return 2.0 / np.sqrt(lam)
+
+    def _start_vector(self, nfree, free, focus, mass_apply):
+        """Random (cold), or the last Ritz vector plus a tenth of random motion
+        and, with ``focus``, as much again on the focused nodes (warm)."""
+        rng = np.random.default_rng(0)
+        v0 = rng.standard_normal(nfree)
+        ritz = self._ritz
+        if ritz is not None and len(ritz) == nfree:
+            v1 = ritz + 0.1 * np.abs(ritz).max() * v0
+            if focus is not None:
+                w = np.broadcast_to(np.asarray(focus, dtype=np.float64)[:, None],
+                                    free.shape)[free] * rng.standard_normal(nfree)
+                nw = np.sqrt(np.sum(w * mass_apply(w)))  # not BLAS: see above
+                nr = np.sqrt(np.sum(v1 * mass_apply(v1)))
+                if nw > 0:
+                    v1 = v1 + (nr / nw) * w  # as much again, on the hot cells
+            v0 = v1
+        return v0
+
+
+def collapse_error(follower, omegas, cells, mesh, pred, first, dt_min, t, nstep):
+    """The :class:`StableStepCollapseError` of a step ``pred`` below ``dt_min``
+    times the ``first`` estimate at time t, naming the zone that sets the
+    predicted step (largest :math:`\\kappa\\omega`) and in it the cell with the
+    highest frequency proxy (``omegas``, ``cells``: per zone, the proxies and
+    the mesh element of each cell)."""
+    zone = cell = None
+    where = ""
+    if follower.monitor and follower.kappa is not None:
+        drive = [float((k * om).max()) if len(om) else -np.inf
+                 for k, om in zip(follower.kappa, omegas)]
+        if max(drive) > -np.inf:
+            zone = int(np.argmax(drive))
+            cell = int(cells[zone][int(np.argmax(omegas[zone]))])
+    if cell is not None:
+        where = (f"; the critical cell is mesh element {cell} (basis {zone}), at "
+                 f"{np.round(mesh.p[:, mesh.t[:, cell]].mean(axis=1), 6)} in "
+                 "the reference configuration")
+    return StableStepCollapseError(
+        f"the stable step {pred:.4g} fell below dt_min={dt_min:g} times its first "
+        f"estimate {first:.4g} at t = {t:.6g} (step {nstep}){where}: the model is "
+        "too distorted to go on at a bearable cost.", time=t, step=pred, first=first,
+        zone=zone, cell=cell)

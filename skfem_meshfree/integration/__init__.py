@@ -11,7 +11,7 @@ zone, their weights and their local coordinates in the background element.
   point per node, its median-dual cell.
 
 Smoothed schemes also return :class:`Smoothing`: the boundary quadrature of
-every cell (:mod:`.smoothing`), from which the shape functions give smoothed
+every cell (:mod:`.pieces`), from which the shape functions give smoothed
 gradients (eq. 15).
 
 Every scheme reads a :class:`~skfem_meshfree.zones.Zone` (mesh, elements,
@@ -20,72 +20,14 @@ coordinates are point-major, ``(npoints, dim)``, points ordered cell by cell
 (``nq`` per cell); only the reference rule ``X`` keeps scikit-fem's
 ``(dim, nq)``.
 """
-from dataclasses import dataclass
-
 import numpy as np
 
-SCHEMES = ("gauss", "scni", "lbi")
+from .gauss import gauss_points
+from .lbi import lbi_points
+from .points import CELLWISE, SCHEMES, IntegrationPoints, Smoothing
+from .scni import scni_points
 
-
-@dataclass
-class Smoothing:
-    """Boundary quadrature of the smoothing cell of every integration point.
-
-    Attributes
-    ----------
-    xb : ndarray, (nb, dim)
-        Boundary quadrature points (each shared face's points once).
-    cells : ndarray, (nb,)
-        A zone element containing each of them.
-    ptr, idx : ndarray
-        Entries of point g: ``idx[ptr[g]:ptr[g+1]]`` index ``xb``.
-    nw : ndarray, (nentries, dim)
-        Outward normal times weight of each entry.
-    local : ndarray or None, (nb, dim)
-        Reference coordinates of ``xb`` in ``cells`` when known (else None).
-    """
-
-    xb: np.ndarray
-    cells: np.ndarray
-    ptr: np.ndarray
-    idx: np.ndarray
-    nw: np.ndarray
-    local: np.ndarray | None = None
-
-
-@dataclass
-class IntegrationPoints:
-    """Integration points of a zone, ``nq`` per cell.
-
-    Attributes
-    ----------
-    X, W : ndarray
-        Reference points ``(dim, nq)`` and weights ``(nq,)``.
-    x : ndarray, (ncells * nq, dim)
-        Global coordinates.
-    dx : ndarray, (ncells, nq)
-        Weights times Jacobians: the measure of each point.
-    local : ndarray, (ncells * nq, dim)
-        Local coordinates of each point in its background element.
-    cells : ndarray, (ncells * nq,)
-        The zone element containing each point (where it is evaluated).
-    smoothing : Smoothing or None
-        Boundary quadrature for smoothed gradients (None: point gradients).
-    """
-
-    X: np.ndarray
-    W: np.ndarray
-    x: np.ndarray
-    dx: np.ndarray
-    local: np.ndarray
-    cells: np.ndarray
-    smoothing: Smoothing | None = None
-
-
-#: Schemes whose points belong to one cell each, so that a zone's points can be
-#: built for blocks of cells (:mod:`skfem_meshfree.blocks`); SCNI's nodal cells
-#: span several elements.
-CELLWISE = ("gauss", "lbi")
+__all__ = ["CELLWISE", "SCHEMES", "IntegrationPoints", "Smoothing", "integration_points"]
 
 
 def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points=2,
@@ -103,7 +45,6 @@ def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points
         raise ValueError(f"integration={scheme!r} cannot be built for a subset of the "
                          f"zone's cells; only {CELLWISE} can.")
     if scheme == "gauss":
-        from .gauss import gauss_points
         return gauss_points(zone, *rule, tind=tind)
     if scheme in ("scni", "lbi"):
         if intorder is not None:
@@ -116,8 +57,6 @@ def integration_points(zone, scheme, *, rule=None, intorder=None, segment_points
                                      local=np.zeros((0, dim)),
                                      cells=np.zeros(0, dtype=np.int64))
         if scheme == "lbi":
-            from .lbi import lbi_points
             return lbi_points(zone, segment_points, tind)
-        from .scni import scni_points
         return scni_points(zone, segment_points)
     raise ValueError(f"integration={scheme!r}; use one of {SCHEMES}.")

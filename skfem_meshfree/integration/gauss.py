@@ -4,7 +4,7 @@ Points and local coordinates point-major, ``(npoints, dim)``.
 """
 import numpy as np
 
-from . import IntegrationPoints
+from .points import IntegrationPoints
 
 
 def cell_points(zone, X, tind=None):

@@ -1,8 +1,8 @@
-"""The modified local boundary integration (LBI), METHOD.md section 2.
+"""The modified local boundary integration (LBI), see docs/method.md.
 
 Each background element is cut through its centre into sub-cells, one per
 point of its low-order Gauss rule (line 2, triangle 3, quadrilateral 4,
-tetrahedron 4, hexahedron 8 points; :mod:`.smoothing`).  An integration point's value is the
+tetrahedron 4, hexahedron 8 points; :mod:`.pieces`).  An integration point's value is the
 shape function at that Gauss point, its weight the sub-cell's measure and its
 gradient the smoothed gradient over the sub-cell's boundary (1 or 2 Gauss
 points per side, ``segment_points``; 2 x 2 per face).  The points coincide with a Q1 FE zone's Gauss
@@ -15,9 +15,9 @@ import numba
 import numpy as np
 from skfem.quadrature import get_quadrature
 
-from . import IntegrationPoints, Smoothing
 from .gauss import cell_points
-from .smoothing import zone_pieces
+from .pieces import zone_pieces
+from .points import IntegrationPoints, Smoothing
 
 
 def _low_order_rule(mesh):

@@ -1,9 +1,9 @@
-"""Stabilized conforming nodal integration (SCNI), METHOD.md section 2.
+"""Stabilized conforming nodal integration (SCNI), see docs/method.md.
 
 One integration point per node of the zone, at the node; its cell is the
 node's median-dual cell built from the background mesh (1D: half-way points;
 2D: the polygon through the element centroids and edge midpoints around the
-node, closed by the node itself on the boundary; 3D: the sub-hexahedra of :mod:`.smoothing`
+node, closed by the node itself on the boundary; 3D: the sub-hexahedra of :mod:`.pieces_3d`
 around the node), restricted to the zone.  No
 Voronoi clipping is needed.  Gradients are smoothed over the cell's boundary;
 faces between two pieces of the same cell cancel and are dropped.
@@ -16,9 +16,9 @@ Points and local coordinates point-major, ``(npoints, dim)``.
 """
 import numpy as np
 
-from . import IntegrationPoints, Smoothing
 from .lbi import boundary_points
-from .smoothing import zone_pieces
+from .pieces import zone_pieces
+from .points import IntegrationPoints, Smoothing
 
 
 def scni_points(zone, segment_points=2):

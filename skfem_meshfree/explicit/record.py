@@ -1,0 +1,245 @@
+"""What a run records: :class:`Result`, and the observers that fill it.
+
+An observer of :func:`.run.run` has ``every`` (steps between its
+``on_sample`` calls, also called at the last step; ``None``: never),
+``needs_velocity`` (whether ``on_sample`` reads ``state.v``) and
+``on_start(state)``, ``on_sample(state)``, ``on_failure(state, error)``,
+``on_end(state)``: FEBio's callbacks.  :class:`Recorder` samples energies,
+DOF series and contact series; :class:`EnergyCheck` stops a run whose
+energy balance fails; :class:`Progress` shows a tqdm bar.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SimulationError
+
+__all__ = ["Result", "Series", "Observer", "Recorder", "EnergyCheck", "Progress"]
+
+
+@dataclass
+class Result:
+    """What a run recorded.
+
+    Attributes
+    ----------
+    time : ndarray, (nsamples,)
+    energy : dict of ndarray
+        ``"kinetic"``, ``"internal"``, ``"external"`` (work of loads and of
+        prescribed motion), ``"contact"`` (work done on the body by tools),
+        ``"balance"``: :math:`|E_{kin} + E_{int} - W_{ext} - W_{contact} - E_0|`
+        over the largest of :math:`E_{kin}, E_{int}, |W_{ext}|, |W_{contact}|,
+        E_0` seen so far in the run, with :math:`E_0` the kinetic energy the
+        body starts with (initial velocities).  (Over the running largest, not
+        the current values: those all return to near zero when a body comes
+        back to its initial state, e.g. a step-loaded bar at t = 4L/c.)
+    displacement, force : dict of ndarray, (nsamples, len(dofs))
+        Nodal displacements :math:`\\hat u` and internal forces of each
+        recorded DOF set (the reaction where the DOFs are prescribed).
+    u, v : ndarray, (N,)
+        Final nodal displacement and velocity (scikit-fem DOF numbering).
+    plastic_strain, von_mises : list of ndarray
+        Per basis, the effective plastic strain and von Mises stress at each
+        integration point.
+    steps : int
+    dt : ndarray, (nsamples,)
+        The step in use at each sample.
+    stable_dt : list of (time, step, dt_crit)
+        Every stable-step estimate of the run.
+    wall_time : float
+    added_mass : float
+        Mass added by ``mass_scale``.
+    output : str or None
+    contact_force, tool_position : dict of ndarray, (nsamples, dim)
+        Per contact: the force on the tool and the tool's reference point.
+    contact_penetration : dict of float
+        Per contact: the largest penetration over the run, in units of the
+        node's element size h.
+    contact_penetration_history, contact_nodes : dict of ndarray, (nsamples,)
+        Per contact, at each sample: the largest penetration over h, and how
+        many of the contact's nodes touch the tool.  Penalty: the nodes that
+        penetrate it, and their depth, at the sample's time.
+        ``method="segment"``: the nodes of the facets that carry pressure, and
+        the depth at the Gauss points (over the facet's h) and at the nodes.
+        ``method="constraint"``: the nodes that the step's correction holds on
+        the tool, and the depth left after the previous step's correction
+        (round-off).
+    """
+
+    time: np.ndarray
+    energy: dict
+    displacement: dict
+    force: dict
+    u: np.ndarray
+    v: np.ndarray
+    plastic_strain: list
+    von_mises: list
+    steps: int
+    dt: np.ndarray
+    stable_dt: list
+    wall_time: float
+    added_mass: float = 0.0
+    output: str | None = None
+    contact_force: dict = field(default_factory=dict)
+    tool_position: dict = field(default_factory=dict)
+    contact_penetration: dict = field(default_factory=dict)
+    contact_penetration_history: dict = field(default_factory=dict)
+    contact_nodes: dict = field(default_factory=dict)
+
+
+@dataclass
+class Series:
+    """The sampled energies and steps of a run, one entry per sample."""
+
+    time: list = field(default_factory=list)
+    kinetic: list = field(default_factory=list)
+    internal: list = field(default_factory=list)
+    external: list = field(default_factory=list)
+    contact: list = field(default_factory=list)
+    balance: list = field(default_factory=list)
+    dt: list = field(default_factory=list)
+
+
+class Observer:
+    """The observer interface (all calls optional to override)."""
+
+    every = None
+    needs_velocity = False
+
+    def on_start(self, state):
+        """The initial state is complete (before the first step)."""
+
+    def on_sample(self, state):
+        """A step ended where ``every`` asks for a call."""
+
+    def on_failure(self, state, error):
+        """The run stops with ``error`` (any exception)."""
+
+    def on_end(self, state):
+        """The run reached ``t_end``."""
+
+
+class Recorder(Observer):
+    """Samples energies, recorded DOFs and contact series every ``every`` steps.
+
+    ``probes``: name -> (node, comp, rows of A at node), the DOFs whose nodal
+    displacement and internal force are recorded; ``mass`` gives the kinetic
+    energy, ``energy`` the work integrals (:class:`.state.EnergyAccount`)."""
+
+    needs_velocity = True
+
+    def __init__(self, every, probes, contacts, mass, energy):
+        self.every = every
+        self.probes, self.contacts, self.mass, self.energy = probes, contacts, mass, energy
+        self.series = Series()
+        self.displacement = {k: [] for k in probes}
+        self.force = {k: [] for k in probes}
+        names = [ct.name for ct in contacts]
+        self.contact_force = {k: [] for k in names}
+        self.tool_position = {k: [] for k in names}
+        self.penetration = {k: [] for k in names}
+        self.touching = {k: [] for k in names}
+        self.last_balance, self.last_scale = 0.0, 0.0
+
+    def sample(self, state, f_int):
+        """Book one sample of ``state`` with internal force ``f_int``."""
+        v = state.v
+        kinetic = 0.5 * float(np.sum(v * self.mass.times(v)))
+        bal, scale = self.energy.balance(kinetic)
+        en, s = self.energy, self.series
+        s.time.append(state.t)
+        s.kinetic.append(kinetic)
+        s.internal.append(en.internal)
+        s.external.append(en.external)
+        s.contact.append(en.contact)
+        s.balance.append(bal)
+        s.dt.append(state.dt)
+        for k, (node, comp, rows) in self.probes.items():
+            self.displacement[k].append((rows @ state.d)[np.arange(len(node)), comp])
+            self.force[k].append(f_int[node, comp])
+        for ct in self.contacts:
+            self.contact_force[ct.name].append(ct.force_on_tool.copy())
+            self.tool_position[ct.name].append(ct.tool.position(state.t))
+            self.penetration[ct.name].append(ct.penetration)
+            self.touching[ct.name].append(ct.touching)
+        self.last_balance, self.last_scale = bal, scale
+
+    def on_start(self, state):
+        self.sample(state, state.f_int)
+
+    def on_sample(self, state):
+        self.sample(state, state.f_int)
+
+    def on_failure(self, state, error):
+        if not isinstance(error, SimulationError):
+            return
+        s = self.series
+        if not s.time or s.time[-1] != state.t:
+            try:
+                self.sample(state, np.zeros(state.d.shape))
+            except Exception:  # noqa: BLE001 - keep the original error
+                pass
+
+    def result(self, state, nodal, from_nodes, zone_forces, **extra):
+        """The :class:`Result` of what was recorded; ``extra``: ``steps``,
+        ``stable_dt``, ``wall_time``, ``added_mass``, ``output``."""
+        s = self.series
+        return Result(
+            time=np.array(s.time),
+            energy={k: np.array(getattr(s, k)) for k in
+                    ("kinetic", "internal", "external", "contact", "balance")},
+            displacement={k: np.array(v) for k, v in self.displacement.items()},
+            force={k: np.array(v) for k, v in self.force.items()},
+            u=from_nodes(nodal(state.d)), v=from_nodes(nodal(state.v)),
+            plastic_strain=[zf.hist[:, 6].copy() for zf in zone_forces],
+            von_mises=[zf.vm.copy() for zf in zone_forces], dt=np.array(s.dt),
+            contact_force={k: np.array(v) for k, v in self.contact_force.items()},
+            tool_position={k: np.array(v) for k, v in self.tool_position.items()},
+            contact_penetration={ct.name: ct.max_penetration for ct in self.contacts},
+            contact_penetration_history={k: np.array(v) for k, v in self.penetration.items()},
+            contact_nodes={k: np.array(v, dtype=np.int64) for k, v in self.touching.items()},
+            **extra)
+
+
+class EnergyCheck(Observer):
+    """Stops the run with :class:`SimulationError` once the energy balance of
+    ``recorder``'s last sample exceeds ``tolerance`` (``None``: never), after
+    10 steps and once the energies are above round-off."""
+
+    def __init__(self, recorder, tolerance):
+        self.every = recorder.every
+        self.recorder, self.tolerance = recorder, tolerance
+        self.largest = 0.0
+
+    def on_sample(self, state):
+        bal, scale = self.recorder.last_balance, self.recorder.last_scale
+        self.largest = max(self.largest, scale)
+        if (self.tolerance is not None and bal > self.tolerance
+                and scale > 1e-6 * self.largest and state.steps > 10):
+            raise SimulationError(
+                f"energy balance error {bal:.3g} > energy_tolerance="
+                f"{self.tolerance} at t = {state.t:.6g} (step {state.steps}): the "
+                "run is unstable or the step too large.", time=state.t)
+
+
+class Progress(Observer):
+    """A tqdm bar over ``total`` steps, with time and energy balance."""
+
+    every = 1
+
+    def __init__(self, total, recorder):
+        from tqdm.auto import tqdm  # optional: only for progress=True
+        self.bar = tqdm(total=total, unit="step", leave=False)
+        self.recorder = recorder
+
+    def on_sample(self, state):
+        self.bar.update(1)
+        if state.steps % 100 == 0:
+            self.bar.set_postfix(t=f"{state.t:.4g}",
+                                 balance=f"{self.recorder.series.balance[-1]:.2e}")
+
+    def on_failure(self, state, error):
+        self.bar.close()
+
+    def on_end(self, state):
+        self.bar.close()
