@@ -299,3 +299,15 @@ def test_a_long_function_is_found(broken, tmp_path):
     found = size_violations(tmp_path / "skfem_meshfree")
     assert any("function _long has" in v for v in found)
     assert any(v.startswith("mass.py:") for v in found)
+
+
+def test_model_run_delegates_to_the_driver():
+    """``Model.run`` stays a short face over ``explicit/run.py`` (under 40 lines,
+    docstring included)."""
+    tree = ast.parse((PACKAGE / "explicit" / "model.py").read_text())
+    model = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Model")
+    run = next(n for n in model.body if isinstance(n, ast.FunctionDef) and n.name == "run")
+    assert run.end_lineno - run.lineno + 1 < 40
+    calls = {n.func.attr for n in ast.walk(run) if isinstance(n, ast.Call)
+             and isinstance(n.func, ast.Attribute)}
+    assert {"StepControl", "run"} <= calls

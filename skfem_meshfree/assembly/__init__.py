@@ -19,6 +19,7 @@ switch it off).  Forms must use ``u``, ``grad(u)`` (and helpers built on them,
 ``div``, ``sym_grad``, ...); a form that reads second or higher derivatives
 raises :class:`~skfem_meshfree.errors.MeshfreeDerivativeError`, on either path.
 """
+from .._csr import lower_bound, row_ranges, sort_run  # noqa: F401 - names this module had
 from ..errors import MeshfreeDerivativeError, NonBilinearFormWarning
 from ..layout import LayoutBasis
 from .coo import BlockCOO, COOSum, PatternCOO

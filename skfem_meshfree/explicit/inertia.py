@@ -84,14 +84,15 @@ class Mass:
 
     def solve(self, r, fixed):
         """Accelerations of the free DOFs from the residual r (nnodes, dim) with
-        the consistent mass (one factorization per component, kept); zero on
-        ``fixed`` and inactive DOFs."""
+        the consistent mass (one factorization per component and set of fixed
+        DOFs, kept); zero on ``fixed`` and inactive DOFs."""
         a = np.zeros_like(r)
         for c in range(self.dim):
             free = self.active & ~fixed[:, c]
-            lu = self._factors.get(c)
+            key = (c, free.tobytes())
+            lu = self._factors.get(key)
             if lu is None:
-                lu = self._factors[c] = (splu(self.consistent[free][:, free].tocsc()), free)
+                lu = self._factors[key] = (splu(self.consistent[free][:, free].tocsc()), free)
             a[lu[1], c] = lu[0].solve(r[lu[1], c])
         return a
 

@@ -82,7 +82,7 @@ class CentralDifference:
         trial velocities ``v_half + dt_mid a`` over the step ``dt``."""
         for ct in self.contacts:
             if ct.kinematic:
-                ct.correct(d, t, v_half, a, dt_mid, dt, f_contact, self.mass.cached_inverse)
+                ct.correct(d, t, v_half, a, dt_mid, dt, f_contact, self.mass.inverse(self.fixed))
 
     def accelerations(self, f_int, f_ext, f_contact):
         return self.mass.accelerations(f_int, f_ext, f_contact, self.fixed, bool(self.loads),

@@ -163,13 +163,14 @@ class Model:
 
     # -- read-only faces ----------------------------------------------------------
 
-    tables = property(lambda self: [zf.table for zf in self.zone_forces],
+    tables = property(lambda self: tuple(zf.table for zf in self.zone_forces),
                       doc="Per basis, its point table.")
-    params = property(lambda self: [zf.params for zf in self.zone_forces],
-                      doc="Per basis, its material's parameter vector.")
-    hist = property(lambda self: [zf.hist for zf in self.zone_forces],
+    params = property(lambda self: tuple(zf.params for zf in self.zone_forces),
+                      doc="Per basis, its material's parameter vector (read-only: the\n"
+                          "materials are fixed at construction).")
+    hist = property(lambda self: tuple(zf.hist for zf in self.zone_forces),
                     doc="Per basis, the history of every point (column 6: plastic strain).")
-    vm = property(lambda self: [zf.vm for zf in self.zone_forces],
+    vm = property(lambda self: tuple(zf.vm for zf in self.zone_forces),
                   doc="Per basis, the von Mises stress of every point.")
     lumped = property(lambda self: self.mass.lumped, doc="Row-sum lumped mass (nnodes,).")
     active = property(lambda self: self.mass.active, doc="Nodes of some basis (nnodes,).")
@@ -340,64 +341,35 @@ class Model:
 
     def run(self, t_end, dt=None, safety=0.9, record=None, record_every=1, output=None,
             output_every=None, progress=True, unsafe_dt=False, reestimate_every=500,
-            reestimate_strain=0.1,
-            energy_tolerance=0.1, max_steps=None, dt_min=None):
-        r"""Advance the model from its current time to ``t_end``.
+            reestimate_strain=0.1, energy_tolerance=0.1, max_steps=None, dt_min=None):
+        r"""Advance the model from its current time to ``t_end``; returns a :class:`Result`.
 
         Parameters
         ----------
         t_end : float
-        dt : float, optional
-            Fixed step; default ``safety`` times the stable step, re-estimated
-            as the mesh deforms (see ``reestimate_strain``).  A ``dt`` above
-            the stable step (at the start or at a re-estimate) is refused with
-            ``ValueError`` / :class:`SimulationError` unless ``unsafe_dt=True``.
-        safety : float
-            Factor on the stable step (0 < safety <= 1).
+        dt, safety, unsafe_dt, reestimate_every, reestimate_strain, dt_min
+            The step control (:class:`~.run.StepControl` documents each): by
+            default 0.9 times the stable step, re-estimated as the body
+            deforms; a ``dt`` above the stable step is refused.
         record : dict, optional
-            Name -> DOFs whose nodal displacement and internal force are
-            sampled.
+            Name -> DOFs whose nodal displacement and internal force are sampled.
         record_every : int
             Steps between samples (energies are sampled with them).
         output : str, optional
-            ``*.xdmf`` or ``*.pvd`` file written as the run goes.
-        output_every : int, optional
-            Steps between frames (default: about 50 frames in the run).
+            ``*.xdmf`` or ``*.pvd`` file written as the run goes; ``output_every``
+            steps between frames (default: about 50 frames in the run).
         progress : bool
             A tqdm progress bar with time, step and energy balance.
-        reestimate_every : int
-            Most steps between stable-step estimates.
-        reestimate_strain : float or None
-            Between estimates the stable step is predicted every step from
-            each cell's frequency proxy (:class:`.stable.StepFollower`).
-            With ``dt=None`` the step is ``safety`` times the prediction; a
-            new estimate is made once the prediction has fallen by this
-            fraction since the last one, and, with a given ``dt``, as soon
-            as ``dt`` exceeds the prediction (a ``dt`` above the new
-            estimate stops the run).  ``None`` (or ``inf``): no prediction,
-            estimates every ``reestimate_every`` steps only.  Either way a
-            new estimate is also made once a contact's springs have grown by
-            5% since the last (``needs_reestimate`` of the contact method).
         energy_tolerance : float or None
             Stop with :class:`SimulationError` when the energy balance error
             exceeds it (once the energies are above round-off).
         max_steps : int, optional
             Stop with :class:`SimulationError` after this many steps.
-        dt_min : float, optional
-            Stop with :class:`StableStepCollapseError` once the stable step
-            (as predicted between estimates, or estimated) falls below
-            ``dt_min`` times its first estimate, e.g. 0.01: LS-DYNA's DTMIN.
-            Default: no such limit.
-
-        Returns
-        -------
-        Result
 
         Raises
         ------
         InvertedElementError, StableStepCollapseError, SimulationError
-            With ``.result``: everything recorded until the failure (output
-            flushed).
+            With ``.result``: everything recorded until the failure (output flushed).
         """
         control = _driver.StepControl(dt, safety, unsafe_dt, reestimate_every,
                                       reestimate_strain, dt_min)

@@ -17,7 +17,7 @@ from .errors import SimulationError
 from .integrator import CentralDifference
 from .kinematics import dof_array
 from .output import FrameWriter
-from .record import EnergyCheck, Progress, Recorder
+from .record import EnergyCheck, Observer, Progress, Recorder
 from .stable import StepFollower, collapse_error
 
 logger = logging.getLogger(__name__)
@@ -26,13 +26,45 @@ __all__ = ["StepControl", "run"]
 
 
 class StepControl:
-    """The step of a run: ``dt`` (``None``: ``safety`` times the stable step,
-    followed as it changes), ``unsafe_dt``, ``reestimate_every``,
-    ``reestimate_strain`` and ``dt_min`` as :meth:`Model.run` takes them.
+    """The step of a run (FEBio's time-step controller): the arguments of
+    :meth:`Model.run` that choose the step.
 
+    Parameters
+    ----------
+    dt : float, optional
+        Fixed step; default ``safety`` times the stable step, re-estimated
+        as the mesh deforms (see ``reestimate_strain``).  A ``dt`` above
+        the stable step (at the start or at a re-estimate) is refused with
+        ``ValueError`` / :class:`SimulationError` unless ``unsafe_dt=True``.
+    safety : float
+        Factor on the stable step (0 < safety <= 1).
+    unsafe_dt : bool
+        Accept a ``dt`` above the stable step.
+    reestimate_every : int
+        Most steps between stable-step estimates.
+    reestimate_strain : float or None
+        Between estimates the stable step is predicted every step from
+        each cell's frequency proxy (:class:`.stable.StepFollower`).
+        With ``dt=None`` the step is ``safety`` times the prediction; a
+        new estimate is made once the prediction has fallen by this
+        fraction since the last one, and, with a given ``dt``, as soon
+        as ``dt`` exceeds the prediction (a ``dt`` above the new
+        estimate stops the run).  ``None`` (or ``inf``): no prediction,
+        estimates every ``reestimate_every`` steps only.  Either way a
+        new estimate is also made once a contact's springs have grown by
+        5% since the last (``needs_reestimate`` of the contact method).
+    dt_min : float, optional
+        Stop with :class:`StableStepCollapseError` once the stable step
+        (as predicted between estimates, or estimated) falls below
+        ``dt_min`` times its first estimate, e.g. 0.01: LS-DYNA's DTMIN.
+        Default: no such limit.
+
+    Notes
+    -----
     After :meth:`begin`: ``step`` (the step in use), ``auto``, ``first`` (the
     first estimate), ``estimates`` (every ``(time, step, dt_crit)``) and
-    ``follower`` (:class:`.stable.StepFollower`)."""
+    ``follower`` (:class:`.stable.StepFollower`).
+    """
 
     def __init__(self, dt=None, safety=0.9, unsafe_dt=False, reestimate_every=500,
                  reestimate_strain=0.1, dt_min=None):
@@ -112,6 +144,17 @@ def _probes(model, record):
     return probes
 
 
+class _VelocityAtFrames(Observer):
+    """Without output, the full-step velocity is still made every ``every`` steps,
+    as where frames are written: the state a failed run keeps does not depend on
+    whether it wrote output."""
+
+    needs_velocity = True
+
+    def __init__(self, every):
+        self.every = every
+
+
 def _observers(model, control, t_end, recorder, energy_tolerance, output, output_every,
                progress):
     """The run's observers in their order: sample, check, write, show."""
@@ -122,6 +165,8 @@ def _observers(model, control, t_end, recorder, energy_tolerance, output, output
     if output is not None:
         observers.append(FrameWriter(output, model.mesh, output_every, model.nodal,
                                      model.zone_forces))
+    else:  # the full velocity at the frames' steps all the same (what a failure keeps)
+        observers.append(_VelocityAtFrames(output_every))
     if progress:
         observers.append(Progress(nsteps_est, recorder))
     return observers
@@ -157,8 +202,11 @@ def run(model, t_end, control, record=None, record_every=1, output=None, output_
     try:
         _loop(model, state, stepper, control, observers, t_end, max_steps)
     except BaseException as err:
-        for obs in observers:
-            obs.on_failure(state, err)
+        for obs in observers:  # each one, whatever the others do; the error stays
+            try:
+                obs.on_failure(state, err)
+            except Exception:  # noqa: BLE001
+                logger.warning("observer %r failed after a failed run", obs, exc_info=True)
         if isinstance(err, SimulationError):
             err.result = result()
         raise

@@ -251,6 +251,7 @@ class StableStep:
         self._ritz = None
         self._info = None
         self.follower = None
+        self._books_contacts = True  # a fork's estimates leave the contacts alone
 
     @property
     def ritz(self):
@@ -268,9 +269,11 @@ class StableStep:
 
     def fork(self):
         """A :class:`StableStep` on the same model with its own copy of the warm
-        start (for estimates that must not change this one's)."""
+        start, whose estimates change neither this one's nor the contacts'
+        springs of record (:meth:`~.contact.ContactMethod.estimated`)."""
         other = StableStep(self.force, self.mass, self.contacts, self.extent)
         other._ritz = self._ritz
+        other._books_contacts = False
         return other
 
     def estimate(self, d, fixed, maxiter=40, tol=1e-3, f0=None, focus=None):
@@ -301,8 +304,9 @@ class StableStep:
         lam, vec, info = lanczos_max(apply_K, mass_apply, mass_solve, v0, maxiter, tol)
         self._ritz = vec
         self._info = info
-        for ct in self.contacts:
-            ct.estimated(d)
+        if self._books_contacts:
+            for ct in self.contacts:
+                ct.estimated(d)
         if not lam > 0:
             return np.inf
         return 2.0 / np.sqrt(lam)

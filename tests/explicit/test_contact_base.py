@@ -96,6 +96,10 @@ def test_the_view_is_read_only_and_the_factory_is_deprecated():
     with pytest.warns(DeprecationWarning, match="Contact"):
         ct = Contact(md, RigidPlane([0, 0], [0, 1]), [0, 1, 2], 0.0, None, "c")
     assert isinstance(ct, PenaltyContact)
+    # every method class is a Contact, as the one class of that name was
+    md.add_contact(RigidPlane([0, -1], [0, 1]), [0, 1, 2], method="segment", name="s")
+    assert all(isinstance(c, Contact) for c in md.contacts) and isinstance(ct, Contact)
+    assert issubclass(KinematicContact, Contact) and not isinstance(md, Contact)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         with pytest.raises(ValueError, match="method='x'"):
@@ -166,3 +170,17 @@ def test_the_old_call_forms_warn_and_agree():
     with pytest.warns(DeprecationWarning, match="add_constraint"):
         wall.add_constraint(md, 0.0, vh, a, 1.0, 1.0, f_old, np.ones((md.nnodes, 2)))
     assert wall.touching == len(bot)
+
+
+def test_a_forked_estimate_leaves_the_springs_of_record():
+    """A fork's stable-step estimate changes neither the run's warm start nor the
+    contacts' springs of record; the model's own estimate records them."""
+    m, md, bot = bottom_face_model(np.linspace(0, 1, 5))
+    ct = md.add_contact(RigidPlane([0, 0], [0, 1]), bot, method="segment")
+    md.d[bot, 0] = 0.3 * m.p[0, bot]  # stretch the facets: springs grow
+    before = ct.k_estimated.copy()
+    md.stable_step.fork().estimate(md.d, md.fixed)
+    assert np.array_equal(ct.k_estimated, before)
+    md.stable_time_step()
+    assert np.array_equal(ct.k_estimated, ct.springs(md.d)) and \
+        not np.array_equal(ct.k_estimated, before)

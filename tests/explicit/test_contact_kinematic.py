@@ -15,6 +15,7 @@ def test_frictionless_upsetting_platen_pressure(model):
     check_frictionless_upsetting(model, "constraint")
 
 
+@pytest.mark.slow
 def test_constrained_upsetting_with_friction_follows_the_slab_method():
     """The kinematic platen with friction: the same rise as the penalty
     springs' against the slab method, within 10%."""

@@ -18,6 +18,7 @@ def test_frictionless_upsetting_platen_pressure(model):
     check_frictionless_upsetting(model, "penalty")
 
 
+@pytest.mark.slow
 def test_upsetting_with_friction_follows_the_slab_method():
     """Measured: mu = 0.1: 1.113 against 1.119; mu = 0.2: 1.217 against 1.257
     (the FE block sticks near the axis, so it rises a little less)."""

@@ -152,7 +152,8 @@ def _table(dim):
                point_table(MeshfreeBasis(m, e, support=2.0))], d
 
 
-@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("dim", [pytest.param(1, marks=pytest.mark.slow), 2,
+                                 pytest.param(3, marks=pytest.mark.slow)])
 def test_user_law_kernels_agree_with_the_builtin_law(dim):
     """NeoHookeClone's kernels (generic 3 x 3 update, compiled for it) give the
     built-in NeoHookean's forces, von Mises stresses and cell proxies (1e-12),

@@ -42,3 +42,21 @@ def test_mass_scaling_reported():
     r = m4.run(5 * m4.stable_time_step(), progress=False)
     assert r.added_mass == m4.added_mass
 
+
+
+def test_consistent_solve_follows_the_fixed_dofs():
+    """The consistent mass keeps a factorization per set of fixed DOFs: DOFs fixed
+    after a first solve get zero acceleration, and the free ones the solve of the
+    reduced system."""
+    m = make_mesh("quad", 4)
+    b = skfem.Basis(m, vec("quad"), intorder=3)
+    mc = Model([b], material=LinearElastic(1.0, 0.3), density=1.0, mass="consistent")
+    r = np.random.default_rng(0).standard_normal((m.nvertices, 2))
+    fixed = np.zeros((m.nvertices, 2), dtype=bool)
+    a0 = mc.mass.solve(r, fixed)
+    fixed[m.boundary_nodes(), 0] = True
+    a1 = mc.mass.solve(r, fixed)
+    assert np.all(a1[fixed] == 0.0) and np.abs(a0[fixed]).max() > 0
+    free = ~fixed[:, 0]
+    M = mc.Mc.tocsr()[free][:, free].toarray()
+    assert np.abs(M @ a1[free, 0] - r[free, 0]).max() < 1e-10

@@ -114,3 +114,16 @@ def test_public_faces_and_no_attributes_outside_init():
     assert md.state.t == md.t == r.time[-1] and md.state.steps == r.steps
     assert md.energy.internal == r.energy["internal"][-1]
     np.testing.assert_array_equal(md.to_vector(md.nodal(md.d)), r.u)
+
+
+def test_the_per_zone_faces_are_read_only():
+    """``tables``, ``params``, ``hist``, ``vm`` are tuples: assigning an item fails
+    instead of being silently ignored (the arrays themselves are the zones')."""
+    m = make_mesh("quad", 3)
+    md = Model([skfem.Basis(m, vec("quad"), intorder=3)], material=LinearElastic(1.0, 0.3),
+               density=1.0)
+    for face in (md.tables, md.params, md.hist, md.vm):
+        assert isinstance(face, tuple)
+        with pytest.raises(TypeError):
+            face[0] = None
+    assert md.hist[0] is md.zone_forces[0].hist

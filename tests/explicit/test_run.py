@@ -388,3 +388,27 @@ def test_step_control_checks_its_arguments():
     c = StepControl()
     c.begin(0.0, 1.0, 0.05)
     assert c.step == 0.9 * 0.05 and c.next_step(1.0 - 0.06) == pytest.approx(0.06)
+
+
+def test_a_failing_observer_does_not_hide_the_error():
+    """Every observer is told of a failure, and one that fails itself does not
+    replace the run's error."""
+    from skfem_meshfree.explicit.record import Observer
+    from skfem_meshfree.explicit.run import StepControl, run
+
+    class Broken(Observer):
+        def on_failure(self, state, error):
+            raise RuntimeError("broken observer")
+
+    class Told(Observer):
+        errors = []
+
+        def on_failure(self, state, error):
+            self.errors.append(error)
+    m = make_mesh("quad", 4)
+    md = Model([skfem.Basis(m, vec("quad"), intorder=3)], material=LinearElastic(1.0, 0.3),
+               density=1.0)
+    told = Told()
+    with pytest.raises(SimulationError, match="max_steps=3") as err:
+        run(md, 10.0, StepControl(), progress=False, max_steps=3, observers=[Broken(), told])
+    assert told.errors == [err.value] and err.value.result.steps == 3

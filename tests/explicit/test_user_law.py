@@ -200,7 +200,7 @@ def test_neo_hooke_clone_gives_the_builtin_result(dim, fbar):
     assert rel(new.u, ref.u) < 1e-8 and rel(new.v, ref.v) < 1e-8
 
 
-@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("dim", [2, pytest.param(3, marks=pytest.mark.slow)])
 def test_mooney_rivlin_through_model_uniaxial_strain(dim):
     """A slowly pulled block on rollers (uniaxial strain, F = diag(s, 1, 1)):
     the reaction over the reference area is the analytical P11 within 1%; the

@@ -56,14 +56,29 @@ def contact_method(name):
     return cls
 
 
-def Contact(model, tool, nodes, friction, penalty, name, method="penalty",
-            facet_points=None):
-    """Deprecated, kept for one release: ``contact_method(method)(
-    ContactView.of(model), tool, nodes, friction, penalty, name, facet_points)``,
-    its springs taken at the model's displacements."""
-    warnings.warn("Contact(model, ...) is deprecated; use contact_method(method)"
-                  "(ContactView.of(model), ...).", DeprecationWarning, stacklevel=2)
-    cls = contact_method(method)
-    ct = cls(ContactView.of(model), tool, nodes, friction, penalty, name, facet_points)
-    ct.estimated(model.d)
-    return ct
+class _ContactType(type):
+    """``Contact(model, ...)`` builds the method's class; every contact method is
+    an instance of ``Contact``."""
+
+    def __instancecheck__(cls, obj):
+        return isinstance(obj, ContactMethod)
+
+    def __subclasscheck__(cls, sub):
+        return issubclass(sub, ContactMethod)
+
+    def __call__(cls, model, tool, nodes, friction, penalty, name, method="penalty",
+                 facet_points=None):
+        warnings.warn("Contact(model, ...) is deprecated; use contact_method(method)"
+                      "(ContactView.of(model), ...).", DeprecationWarning, stacklevel=2)
+        ct = contact_method(method)(ContactView.of(model), tool, nodes, friction, penalty,
+                                    name, facet_points)
+        ct.estimated(model.d)
+        return ct
+
+
+class Contact(metaclass=_ContactType):
+    """Deprecated, kept for one release: ``Contact(model, tool, nodes, friction,
+    penalty, name, method="penalty", facet_points=None)`` is
+    ``contact_method(method)(ContactView.of(model), tool, nodes, friction, penalty,
+    name, facet_points)``, its springs taken at the model's displacements.  Every
+    contact method (:class:`ContactMethod`) is an instance of it."""

@@ -49,7 +49,7 @@ class ContactView:
         return cls(mesh=mesh, dim=model.dim, nnodes=model.nnodes,
                    is_particle=_read_only(model.particle_mask, bool),
                    active=_read_only(model.active, bool), mass_kind=model.mass_kind,
-                   wave_modulus=max(m.lam + 2 * m.mu for m in model.materials),
+                   wave_modulus=max(m.wave_modulus(model.dim) for m in model.materials),
                    bases=tuple(model.bases), cell_volume=vol)
 
 

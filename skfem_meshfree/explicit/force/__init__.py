@@ -33,6 +33,16 @@ Modules: :mod:`.fused` (any dimension, 3 x 3 arrays), :mod:`.plane` (2D) and
 :mod:`.solid` (3D) with scalar updates, :mod:`.scatter`, and :mod:`.kernels`
 (:func:`zone_kernels`: the kernels of one law and dimension).
 """
+from ..materials import (  # noqa: F401 - names this module re-exported
+    NSCRATCH,
+    cofactor,
+    frequency_proxy,
+    inv_transpose,
+    plane_stress_update,
+    point_stress,
+    solid_stress_update,
+    sym_eig3_max,
+)
 from .fused import deformation_gradients, gamma_table, internal_force
 from .kernels import ZoneKernels, zone_kernels
 from .plane import internal_force_plane, plane_stresses
