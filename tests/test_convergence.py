@@ -65,6 +65,7 @@ def test_order2_lbi_rates_and_accuracy():
     assert np.all(np.diff(ratio) < 0)  # but the gap closes with refinement
 
 
+@pytest.mark.slow
 def test_order2_lbi_beats_order1_with_nitsche():
     """u = exp(x) sin(2y) + x y^2, boundary values by Nitsche on every facet
     (MeshfreeFacetBasis), LBI, 8^2 ... 64^2 cells, equal DOFs; relative errors.

@@ -128,10 +128,22 @@ def _root_name(node):
     return node.id if isinstance(node, ast.Name) else None
 
 
+_TREES = {}
+
+
+def _parsed(text):
+    """The syntax tree of a source text (parsed once per text: the broken copies
+    differ from the package in one file)."""
+    tree = _TREES.get(text)
+    if tree is None:
+        tree = _TREES[text] = ast.parse(text)
+    return tree
+
+
 def layering_violations(root):
     """Every breach of the module docstring's rules in the package at ``root``."""
     root = Path(root)
-    files = {p: ast.parse(p.read_text(), str(p)) for p in sorted(root.rglob("*.py"))}
+    files = {p: _parsed(p.read_text()) for p in sorted(root.rglob("*.py"))}
     modules = {_module_name(p, root): p for p in files}
     shims = {m for m, p in modules.items() if _deprecated(files[p])}
     edges = {m: set() for m in modules}
@@ -281,7 +293,7 @@ def size_violations(root):
         rel = p.relative_to(root)
         if text.count("\n") > MAX_FILE_LINES:
             out.append(f"{rel}: {text.count(chr(10))} lines")
-        for node in ast.walk(ast.parse(text)):
+        for node in ast.walk(_parsed(text)):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 n = node.end_lineno - node.lineno + 1
                 if n > MAX_FUNCTION_LINES:

@@ -113,6 +113,7 @@ def test_correct_puts_a_node_on_the_tool():
     assert np.all(ct.stiffness_times(d, v) == 0.0)
 
 
+@pytest.mark.slow
 def test_kinematic_circle_punch_matches_the_penalty_one():
     """The forging set-up (examples/forging.py) on a 20 x 15 mesh, coupled,
     punch to 0.2 in: the kinematic punch gives the penalty punch's force
