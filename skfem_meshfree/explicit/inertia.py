@@ -77,11 +77,6 @@ class Mass:
             self._inverse, self._inverse_key = inv, fixed.tobytes()
         return self._inverse
 
-    @property
-    def cached_inverse(self):
-        """The last lumped inverse of :meth:`inverse` (``None`` before any)."""
-        return self._inverse
-
     def solve(self, r, fixed):
         """Accelerations of the free DOFs from the residual r (nnodes, dim) with
         the consistent mass (one factorization per component and set of fixed
