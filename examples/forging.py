@@ -1,19 +1,23 @@
 """The paper's forging example (figures 4-6): a rigid cylindrical punch into a block.
 
 Our set-up (the paper's figure 4 is not available; these are our assumptions,
-after issue 11 and METHOD.md): plane strain, half model (x >= 0), work piece
+after METHOD.md): plane strain, half model (x >= 0), work piece
 0 <= x <= 2.0 in, 0 <= y <= 1.5 in; a rigid circular punch, R = 0.5 in,
 centred on x = 0, starting tangent to the top face, stroke 0.8 in; u_x = 0 at
 x = 0 (symmetry); a smooth anvil (u_y = 0) at y = 0; rho = 1e-2 lbf s^2/in^4,
 E = 6.825e7 psi, nu = 0.3, J2 perfectly plastic, sigma_y = 6000 psi; Coulomb
 friction 0.2 between punch and block (the paper's values).  Q1 meshes
-40 x 30 or 80 x 60.  Coupled model: meshfree (n = 1, c = 2, LBI,
-``boundary="fe"``) over 0 <= x <= 1.0, the full height (the column under and
-beside the punch, where the FE mesh distorts), FE Q1 beyond, F-bar in both.
-Contact on every top-face node with x <= 1.5 in (past 0.5 in the punch's
-flanks meet the material that flows up beside it), the penalty pressure
-integrated over the top-face facets (``method="segment"``, 4 Gauss points per
-facet; ``--contact penalty`` for nodal springs).
+40 x 30 or 80 x 60.  Coupled model: meshfree (n = 1, c = 2, LBI) over
+0 <= x <= 1.0, the full height (the column under and beside the punch, where
+the FE mesh distorts), FE Q1 beyond, F-bar in both; FE-type nodes in the
+meshfree zone only on its interface with FE and on the symmetry plane and the
+anvil (``boundary=essential_edges``), so the contact surface under the punch
+is made of particles, taken at their nodal values (``--surface fe``: every
+zone-boundary node FE-type, ``boundary="fe"``).  Contact on every top-face
+node with x <= 1.5 in (past 0.5 in the punch's flanks meet the material that
+flows up beside it), the penalty pressure integrated over the top-face facets
+(``method="segment"``, 4 Gauss points per facet; ``--contact penalty`` for
+nodal springs).
 
 Time scaling: the paper's 0.01 in/s would need about 1e8 explicit steps; the
 punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
@@ -21,27 +25,26 @@ punch here reaches ``--speed`` (default 40 in/s) over a smooth ramp of
 energy stays below 1% of the internal energy after the ramp and two speeds give
 the same force-stroke curve (``--speeds 40 25``); both are reported.
 
-Runs FE-only, driven on past the full stroke (``--fe-stroke``, 1.55 in: past the
-anvil, which no run reaches) until it fails: an element inverts
-(``InvertedElementError``) or its stable step falls below ``DT_MIN`` (1%) of the
-first (``StableStepCollapseError``, LS-DYNA's DTMIN), and coupled to the full
-stroke (or on, ``--coupled-stroke``); writes ``forging_fe.xdmf``,
+Both models are driven on past the full stroke (``--fe-stroke``,
+``--coupled-stroke``, 1.55 in: past the anvil, which no run reaches) until
+they fail: a map folds (``InvertedElementError``: an FE corner Jacobian, or
+det F of the meshfree interpolant at a sample between the integration points,
+reaches 0) or the stable step falls below ``DT_MIN`` (1%) of the first
+(``StableStepCollapseError``, LS-DYNA's DTMIN).  Writes ``forging_fe.xdmf``,
 ``forging_coupled.xdmf``, the figures ``forging_meshes.png`` (fig. 4: the
-deformed meshes side by side at equal stroke, the meshfree particles as
-points), ``forging_plastic_strain.png`` (fig. 5), ``forging_progress.png``
-(fig. 6: the coupled run at several strokes), ``forging_force.png`` (punch
-force against stroke) and ``forging.json`` (the summary).
+deformed meshes side by side at FE's last stroke, the particles as points,
+folded cells filled), ``forging_plastic_strain.png`` (fig. 5),
+``forging_progress.png`` (fig. 6: the coupled run at several strokes),
+``forging_zoom.png`` (the punch face at three strokes, both models),
+``forging_force.png`` (punch force against stroke), ``forging_distortion.png``
+(the smallest corner ratio / det F against stroke) and ``forging.json`` (the
+summary).
 
-Run ``python examples/forging.py`` (about 20 minutes here, most of it FE-only
-past 0.8 in; ``--fe-stroke 0.8`` to stop it at the full stroke, ``--n 80`` for
-the 80 x 60 mesh, ``--quick`` for a 40 x 30 run to 0.1 in, ``--contact
-penalty`` for nodal springs instead of the facet-integrated pressure).  The
-summary keeps each force-stroke curve's running mean over 0.02 in at every
-0.0025 in; an 80 x 60 run in a folder that holds the 40 x 30
-``forging.json`` also reports the two meshes' difference
-(``compare_meshes``): ``python examples/forging.py --fe-stroke 0.8 --out D &&
-python examples/forging.py --n 80 --fe-stroke 0.8 --out D`` (about 5 and 30
-minutes here).
+Run ``python examples/forging.py`` (about 4 minutes here; ``--n 80`` for the
+80 x 60 mesh, about 40; ``--quick`` for a 40 x 30 run to 0.1 in).  The summary
+keeps each force-stroke curve's running mean over 0.02 in at every 0.0025 in;
+an 80 x 60 run in a folder that holds the 40 x 30 ``forging.json`` also
+reports the two meshes' difference (``compare_meshes``).
 """
 import argparse
 import json
@@ -60,6 +63,7 @@ from skfem_meshfree.explicit import (
     RigidCircle,
     StableStepCollapseError,
 )
+from skfem_meshfree.explicit.distortion import FoldCheck
 
 W, H, R = 2.0, 1.5, 0.5
 SY = 6000.0
@@ -82,6 +86,9 @@ SETTLED = 0.01
 #: node to node (nodal springs, ``"penalty"``, step the coarse mesh's force by
 #: a node's share, 3-5%, each time the outermost node leaves the punch).
 CONTACT = "segment"
+#: The coupled model's meshfree zone: its top face ("fe" or "particles", see
+#: build), support and order.
+SURFACE, SUPPORT, ORDER = "particles", 2.0, 1
 
 
 def punch_motion(speed):
@@ -102,14 +109,33 @@ def punch_motion(speed):
     return velocity, time_at
 
 
-def build(n=40, coupled=True):
-    """Mesh, bases and the model with its boundary conditions and contact."""
+def essential_edges(x):
+    """The nodes of the symmetry plane x = 0 and the anvil y = 0 (x: (2, npts))."""
+    return np.isclose(x[0], 0.0) | np.isclose(x[1], 0.0)
+
+
+def build(n=40, coupled=True, surface=None, support=None, order=None):
+    """Mesh, bases and the model with its boundary conditions and contact.
+
+    ``surface``: what the meshfree zone's top face is made of, ``"fe"``
+    (``boundary="fe"``: every zone-boundary node FE-type) or ``"particles"``
+    (FE-type nodes only on the interface, the symmetry plane and the anvil;
+    the contact acts on the particles through the nodal transform); default
+    SURFACE.  ``support``, ``order``: the meshfree zone's (default SUPPORT,
+    ORDER)."""
+    surface = SURFACE if surface is None else surface
+    support = SUPPORT if support is None else support
+    order = ORDER if order is None else order
     m = skfem.MeshQuad.init_tensor(np.linspace(0, W, n + 1), np.linspace(0, H, 3 * n // 4 + 1))
     e = skfem.ElementVector(skfem.ElementQuad1())
     if coupled:
+        if surface not in ("fe", "particles"):
+            raise ValueError(f"surface={surface!r}; use 'fe' or 'particles'.")
         m = m.with_subdomains({"mf": lambda x: x[0] < 1.0, "fe": lambda x: x[0] >= 1.0})
+        boundary = "fe" if surface == "fe" else essential_edges
         bases = [skfem.Basis(m, e, elements="fe", intorder=3),
-                 MeshfreeBasis(m, e, elements="mf", order=1, support=2.0)]
+                 MeshfreeBasis(m, e, elements="mf", order=order, support=support,
+                               boundary=boundary)]
     else:
         bases = [skfem.Basis(m, e, intorder=3)]
     model = Model(bases, material=J2Plasticity(**MAT), density=RHO)
@@ -121,14 +147,18 @@ def build(n=40, coupled=True):
 
 
 def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, frames=33,
-        dt_min=DT_MIN, contact=None):
+        dt_min=DT_MIN, contact=None, surface=None, support=None, order=None,
+        fold_check="error"):
     """One forging run; returns a dict of what it measured (and the Result).
 
-    The run fails where an element inverts (``InvertedElementError``) or its
-    stable step collapses below ``dt_min`` times the first
+    The run fails where a map folds (``InvertedElementError``: an FE corner
+    Jacobian or the meshfree interpolant's det F at a sample reaches 0) or
+    its stable step collapses below ``dt_min`` times the first
     (``StableStepCollapseError``); ``failure`` then says which, when (time,
-    stroke) and where (zone, element, its reference centroid)."""
-    m, bases, model, top = build(n, coupled)
+    stroke) and where (zone, element, the folded point or the critical
+    element's reference centroid).  ``fold_check="warn"`` runs on past a fold
+    (the summary's ``"first fold"`` still says where it came)."""
+    m, bases, model, top = build(n, coupled, surface, support, order)
     velocity, time_at = punch_motion(speed)
     punch = RigidCircle([0.0, H + R], R, velocity=velocity)
     contact = CONTACT if contact is None else contact
@@ -142,7 +172,8 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
     failure = None
     try:
         r = model.run(t_end, output=str(xdmf), output_every=max(1, int(t_end / dt0 / frames)),
-                      progress=progress, record_every=RECORD_EVERY, dt_min=dt_min)
+                      progress=progress, record_every=RECORD_EVERY, dt_min=dt_min,
+                      fold_check=fold_check)
     except (InvertedElementError, StableStepCollapseError) as err:
         r = err.result
         inverted = isinstance(err, InvertedElementError)
@@ -153,7 +184,10 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
                    "x": ([float(v) for v in err.x] if inverted else None if err.cell is None
                          else [float(v) for v in m.p[:, m.t[:, err.cell]].mean(axis=1)]),
                    "message": str(err)}
-        if not inverted:
+        if inverted:
+            failure.update({"fold": err.kind, "value": float(err.value),
+                            "x current": [float(v) for v in err.x_current]})
+        else:
             failure["stable step / first"] = float(err.step / err.first)
     wall = time.perf_counter() - t0
     s = H + R - r.tool_position["punch"][:, 1]  # stroke
@@ -180,8 +214,39 @@ def run(n=40, coupled=True, stroke=0.8, speed=40.0, out=".", progress=True, fram
         "stroke of the max sampled penetration in": float(s[np.argmax(pen)]),
         "max effective plastic strain": float(max(p.max() for p in r.plastic_strain)),
         "stable dt first, last (s)": [float(r.stable_dt[0][2]), float(r.stable_dt[-1][2])],
+        **distortion_summary(r, time_at, speed),
         "xdmf": str(xdmf),
     }, (s, force, r, m, bases, model, punch)
+
+
+#: The summary's distortion history (every 0.01 in of stroke).
+DISTORTION_KEY = ("distortion history [stroke, min FE corner ratio, min meshfree det F, "
+                  "folded cells]")
+
+
+def distortion_summary(r, time_at, speed):
+    """The fold check's history against stroke: the first fold (stroke,
+    how many cells), the smallest FE corner-Jacobian ratio and meshfree det F
+    at every 0.01 in."""
+    h = r.distortion
+    if not h:
+        return {}
+    stroke = np.interp(h["time"], r.time, H + R - r.tool_position["punch"][:, 1]) \
+        if len(r.time) > 1 else np.zeros(len(h["time"]))
+    folded = np.nonzero(h["folded_cells"] > 0)[0]
+    grid = np.arange(0.0, stroke[-1] + 1e-12, 0.01)
+    k = np.minimum(np.searchsorted(stroke, grid), len(stroke) - 1)
+    smallest = np.fmin(h["min_ratio"], h["min_det_F"])
+    return {"first fold stroke in": float(stroke[folded[0]]) if len(folded) else None,
+            "folded cells at the end": int(h["folded_cells"][-1]),
+            "smallest corner ratio or det F": float(np.nanmin(smallest)),
+            DISTORTION_KEY: [[float(stroke[j]), _num(h["min_ratio"][j]),
+                               _num(h["min_det_F"][j]), int(h["folded_cells"][j])]
+                              for j in k]}
+
+
+def _num(v):
+    return None if not np.isfinite(v) else float(v)
 
 
 def contact_table(run_data, every=0.05):
@@ -221,45 +286,71 @@ def contact_table(run_data, every=0.05):
     return picked
 
 
+def read_frames(run_data):
+    """Every XDMF frame of a run: (stroke, nodal displacements (nnodes, 2),
+    effective plastic strain per cell)."""
+    s_all, _, r, *_ = run_data
+    with meshio.xdmf.TimeSeriesReader(r.output) as rd:
+        rd.read_points_cells()
+        data = [rd.read_data(k) for k in range(rd.num_steps)]
+    return [(float(np.interp(t, r.time, s_all)), pd["displacement"][:, :2],
+             cd["plastic_strain"][0]) for t, pd, cd in data]
+
+
+def folded_cells(run_data, u, samples=11, check=None):
+    """Mesh elements whose map is folded at nodal displacements u (nnodes, 2):
+    FE corner Jacobians, and det F of the meshfree interpolant at ``samples``
+    points per cell edge (11: dense), from the coefficients A^-1 u
+    (``check``: a ``FoldCheck`` of the run's model made before, to reuse)."""
+    model = run_data[5]
+    if check is None:
+        check = FoldCheck(model.zone_forces, "error", samples=samples)
+    d = model.coefficients(np.ascontiguousarray(u))
+    return np.concatenate([z.cells[(z.measure(d) <= 0).any(axis=1)] for z in check.zones])
+
+
 def figures(fe, co, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
 
-    def frame_at(run_data, stroke):
-        s_all, _, r, m, *_ = run_data
-        with meshio.xdmf.TimeSeriesReader(r.output) as rd:
-            rd.read_points_cells()
-            data = [rd.read_data(k) for k in range(rd.num_steps)]
-        strokes = [np.interp(t, r.time, s_all) for t, _, _ in data]
-        k = int(np.argmin(np.abs(np.array(strokes) - stroke)))
-        t, pd, cd = data[k]
-        return strokes[k], pd["displacement"][:, :2], cd["plastic_strain"][0]
+    frames = {id(fe[1]): read_frames(fe[1]), id(co[1]): read_frames(co[1])}
+    checks = {id(r): FoldCheck(r[5].zone_forces, "error", samples=11) for r in (fe[1], co[1])}
 
-    def draw(ax, run_data, stroke, colour=None, title=""):
+    def frame_at(run_data, stroke):
+        fr = frames[id(run_data)]
+        return fr[int(np.argmin([abs(f[0] - stroke) for f in fr]))]
+
+    def draw(ax, run_data, stroke, colour=False, title="", zoom=False):
         m, bases = run_data[3], run_data[4]
         st, u, ep = frame_at(run_data, stroke)
         x = m.p + u.T
         polys = x[:, m.t].transpose(2, 1, 0)
-        pc = PolyCollection(polys, facecolors="none" if colour is None else None,
-                            edgecolors="k", linewidths=0.2, array=colour and ep,
-                            cmap="viridis")
+        pc = PolyCollection(polys, facecolors="none" if not colour else None,
+                            edgecolors="k", linewidths=0.2 if not zoom else 0.4,
+                            array=ep if colour else None, cmap="viridis")
         if colour:
-            pc.set_clim(0, max(1e-9, ep.max()))
+            pc.set_clim(0, 3.0)
         ax.add_collection(pc)
+        bad = folded_cells(run_data, u, check=checks[id(run_data)])
+        if len(bad):  # the folded cells, filled
+            ax.add_collection(PolyCollection(polys[bad], facecolors="red", edgecolors="red",
+                                             linewidths=0.6, alpha=0.8))
         for b in bases:
             if hasattr(b, "particles"):
-                ax.plot(x[0, b.particles], x[1, b.particles], ".", ms=1.2, color="C3")
-        c = plt.Circle((0.0, H + R - st), R, fill=False, color="C0", lw=1)
-        ax.add_patch(c)
-        ax.set_xlim(0, W + 0.2)
-        ax.set_ylim(0, H + 0.4)
+                ax.plot(x[0, b.particles], x[1, b.particles], ".", ms=1.2 if not zoom else 2.5,
+                        color="C3" if not colour else "w")
+        ax.add_patch(plt.Circle((0.0, H + R - st), R, fill=False, color="C0", lw=1))
+        ax.set_xlim(*((0, 0.9) if zoom else (0, W + 0.2)))
+        ax.set_ylim(*((0.4, 1.7) if zoom else (0, H + 0.4)))
         ax.set_aspect("equal")
-        ax.set_title(f"{title} stroke {st:.2f} in", fontsize=8)
+        ax.set_title(f"{title} stroke {st:.3f} in" + (f", {len(bad)} folded" if len(bad) else ""),
+                     fontsize=8)
         return pc
 
-    s_fe = min(fe[0]["reached stroke in"], co[0]["reached stroke in"])
+    s_fe = fe[0]["reached stroke in"]
+    s_co = co[0]["reached stroke in"]
     fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
     draw(axs[0], fe[1], s_fe, title="FE only,")
     draw(axs[1], co[1], s_fe, title="coupled,")
@@ -267,21 +358,34 @@ def figures(fe, co, out):
     fig.savefig(Path(out) / "forging_meshes.png", dpi=150)
     plt.close(fig)
 
-    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
-    pc = draw(axs[0], fe[1], s_fe, colour=True, title="FE only, eff. plastic strain,")
-    fig.colorbar(pc, ax=axs[0], shrink=0.7)
-    pc = draw(axs[1], co[1], co[0]["reached stroke in"], colour=True,
-              title="coupled, eff. plastic strain,")
-    fig.colorbar(pc, ax=axs[1], shrink=0.7)
-    fig.tight_layout()
+    fig, axs = plt.subplots(1, 3, figsize=(13, 3.6))
+    draw(axs[0], fe[1], s_fe, colour=True, title="FE only, eff. plastic strain,")
+    draw(axs[1], co[1], s_fe, colour=True, title="coupled,")
+    pc = draw(axs[2], co[1], s_co, colour=True, title="coupled,")
+    fig.colorbar(pc, ax=axs, shrink=0.7)
     fig.savefig(Path(out) / "forging_plastic_strain.png", dpi=150)
     plt.close(fig)
 
     fig, axs = plt.subplots(1, 4, figsize=(12, 3))
-    for ax, st in zip(axs, np.linspace(0.2, co[0]["reached stroke in"], 4)):
+    for ax, st in zip(axs, np.linspace(0.2, s_co, 4)):
         draw(ax, co[1], st, title="coupled,")
     fig.tight_layout()
     fig.savefig(Path(out) / "forging_progress.png", dpi=150)
+    plt.close(fig)
+
+    # the punch face, zoomed: FE-only up to its fold, coupled on
+    strokes = [min(0.6, s_fe), s_fe, s_co]
+    fig, axs = plt.subplots(2, 3, figsize=(11, 7.4))
+    for j, st in enumerate(strokes):
+        if st <= s_fe + 1e-9:
+            draw(axs[0, j], fe[1], st, colour=True, title="FE only,", zoom=True)
+        else:
+            axs[0, j].set_axis_off()
+            axs[0, j].text(0.5, 0.5, f"FE only stopped at its fold\n({s_fe:.3f} in)",
+                           ha="center", va="center", transform=axs[0, j].transAxes)
+        pc = draw(axs[1, j], co[1], st, colour=True, title="coupled,", zoom=True)
+    fig.colorbar(pc, ax=axs, shrink=0.6, label="effective plastic strain (red: folded)")
+    fig.savefig(Path(out) / "forging_zoom.png", dpi=150)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 3.6))
@@ -292,6 +396,20 @@ def figures(fe, co, out):
     ax.legend()
     fig.tight_layout()
     fig.savefig(Path(out) / "forging_force.png", dpi=150)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for (summary, _), label in ((fe, "FE only"), (co, "coupled")):
+        hist = np.array([[row[0], np.nanmin([np.nan if v is None else v for v in row[1:3]])]
+                         for row in summary.get(DISTORTION_KEY, [])])
+        if len(hist):
+            ax.plot(hist[:, 0], hist[:, 1], label=label)
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("stroke (in)")
+    ax.set_ylabel("smallest corner ratio / det F")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(Path(out) / "forging_distortion.png", dpi=150)
     plt.close(fig)
 
 
@@ -357,7 +475,7 @@ def steps_to(run_data, stroke):
 
 
 def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
-         fe_stroke=None, coupled_stroke=None, contact=None):
+         fe_stroke=None, coupled_stroke=None, contact=None, surface=None):
     """FE-only driven to ``fe_stroke`` (default ``stroke``: where FE survives the
     full stroke it is driven on until it fails) and coupled to ``stroke`` (or
     on to ``coupled_stroke``) runs."""
@@ -366,8 +484,9 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress,
              contact=contact)
     co = run(n, True, max(stroke, coupled_stroke or stroke), speeds[0], out, progress,
-             contact=contact)
+             contact=contact, surface=surface)
     summary = {"assumptions": __doc__.split("\n\n")[1], "contact": contact,
+               "surface": SURFACE if surface is None else surface,
                "fe": fe[0], "coupled": co[0]}
     for key, data in (("fe", fe[1]), ("coupled", co[1])):  # force-stroke, every 0.01 in
         grid = np.arange(0.0, data[0][-1], 0.01)
@@ -398,7 +517,7 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     summary["coupled contact table"] = contact_table(co[1])
     summary["fe contact table"] = contact_table(fe[1])
     for sp in speeds[1:]:
-        other = run(n, True, stroke, sp, out, progress, contact=contact)
+        other = run(n, True, stroke, sp, out, progress, contact=contact, surface=surface)
         top = min(other[0]["reached stroke in"], co[0]["reached stroke in"])
         summary[f"max force difference, speed {sp} vs {speeds[0]} in/s"] = compare(
             other[1], co[1], 0.1, top - 0.01)
@@ -414,7 +533,8 @@ def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
     for k, v in summary.items():
         if k not in ("assumptions", "coupled contact table", "fe contact table") and \
                 "force-stroke" not in k and "nodes in contact" not in k:
-            print(k, ":", v)
+            print(k, ":", {a: b for a, b in v.items() if a != DISTORTION_KEY}
+                  if isinstance(v, dict) else v)
     (out / f"forging{'' if n == 40 else f'_{n}'}.json").write_text(json.dumps(summary, indent=1))
     return summary, fe, co
 
@@ -424,10 +544,14 @@ if __name__ == "__main__":
     ap.add_argument("--n", type=int, default=40, help="elements along x (40 or 80)")
     ap.add_argument("--quick", action="store_true", help="40 x 30 to 0.1 in")
     ap.add_argument("--speeds", type=float, nargs="+", default=[40.0])
+    ap.add_argument("--surface", choices=("particles", "fe"), default=SURFACE,
+                    help="the coupled zone's contact surface: particles (FE-type nodes on "
+                         "the interface, the symmetry plane and the anvil only) or FE-type "
+                         "nodes (boundary='fe')")
     ap.add_argument("--fe-stroke", type=float, default=1.55,
-                    help="drive FE-only this far (it stops where an element inverts or "
-                         "its stable step falls below DT_MIN of the first)")
-    ap.add_argument("--coupled-stroke", type=float, default=None,
+                    help="drive FE-only this far (it stops where a map folds or its "
+                         "stable step falls below DT_MIN of the first)")
+    ap.add_argument("--coupled-stroke", type=float, default=1.55,
                     help="drive the coupled run on past 0.8 in, to this stroke (same "
                          "failure rules)")
     ap.add_argument("--contact", choices=("penalty", "segment"), default=CONTACT,
@@ -436,7 +560,8 @@ if __name__ == "__main__":
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     if args.quick:
-        main(40, 0.1, tuple(args.speeds), args.out, contact=args.contact)
+        main(40, 0.1, tuple(args.speeds), args.out, contact=args.contact,
+             surface=args.surface)
     else:
         main(args.n, 0.8, tuple(args.speeds), args.out, fe_stroke=args.fe_stroke,
-             coupled_stroke=args.coupled_stroke, contact=args.contact)
+             coupled_stroke=args.coupled_stroke, contact=args.contact, surface=args.surface)

@@ -33,7 +33,7 @@ from .probes import PointEvaluation
 from .shape import CoupledShapeFunctions, parse_kernel
 from .supports import check_support_shape, normalized_support
 from .topology import ZoneTopology
-from .zones import Zone
+from .zones import SELECTED_MODE, Zone
 
 __all__ = ["MeshfreeBasis", "InconsistentMomentError", "InvalidMeshError",
            "InterfaceOrderWarning", "Order2BoundaryWarning", "SupportOverlapWarning"]
@@ -53,8 +53,9 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
     :math:`\tilde\Psi_I` (eq. 4) of the *particles*, plus the FE functions
     :math:`\Phi_J` of the *FE nodes*, evaluated in the background element that
     contains the point.  The FE nodes are the zone's interface nodes
-    (``boundary="interface"``, eq. 1-4) or its whole boundary
-    (``boundary="fe"``, eq. 17, the default).  The coefficients of particles
+    (``boundary="interface"``, eq. 1-4), its whole boundary
+    (``boundary="fe"``, eq. 17, the default), or the interface and the
+    zone-boundary nodes of a node selection.  The coefficients of particles
     are generalized (no Kronecker delta); see :meth:`nodal_values`.
 
     Parameters
@@ -96,12 +97,27 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         Gauss integration order (``integration="gauss"`` only); default
         ``2 * elem.maxdeg`` like ``CellBasis``, so that the points coincide
         with an FE zone's.
-    boundary : {"fe", "interface"}
+    boundary : {"fe", "interface"}, array of int or bool, or callable
         Which zone nodes keep FE functions, see above.  ``"fe"`` makes every
         particle function vanish on the zone boundary (n = 1), so essential
         conditions go through :func:`skfem.condense` and tractions through a
         plain :class:`skfem.FacetBasis`; with ``"interface"`` use
-        :func:`~skfem_meshfree.condense_nodal`.  With n = 2 (2D, 3D) particle
+        :func:`~skfem_meshfree.condense_nodal`.  A node selection keeps FE
+        functions on the interface and on the zone-boundary nodes it selects:
+        mesh node indices (nodes outside the zone are ignored, nodes inside
+        it refused), a boolean mask over the mesh nodes, or a callable
+        ``x -> bool`` on the coordinates ``(dim, npts)`` of the zone's
+        boundary nodes, e.g. ``lambda x: np.isclose(x[0], 0.0)``
+        (:func:`~skfem_meshfree.zones.selected_boundary_nodes`).  Select the
+        essential boundaries: on an edge whose nodes are all selected the
+        particle functions vanish (n = 1), so :func:`skfem.condense` and the
+        explicit ``Model.fix`` work there and the patch test stays exact,
+        while the rest of the boundary (a free or contact surface) is made of
+        particles (tractions there need a
+        :class:`~skfem_meshfree.MeshfreeFacetBasis`, values
+        :func:`~skfem_meshfree.condense_nodal`).  :attr:`boundary` then reads
+        ``"interface+nodes"`` and :attr:`selected_nodes` holds the
+        selection.  With n = 2 (2D, 3D) particle
         functions reach the boundary in either mode: assemble boundary terms on
         a :class:`~skfem_meshfree.MeshfreeFacetBasis` and impose essential
         conditions with :mod:`skfem_meshfree.nitsche` (an
@@ -229,7 +245,14 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
     support_shape = property(lambda self: self._zone.support_shape,
                              doc="``'isotropic'`` or ``'directional'``.")
     support = property(lambda self: self._zone.support, doc="Normalized support c.")
-    boundary = property(lambda self: self._zone.boundary, doc="``'fe'`` or ``'interface'``.")
+    boundary = property(lambda self: self._zone.boundary,
+                        doc="``'fe'``, ``'interface'`` or ``'interface+nodes'`` (a node "
+                        "selection, :attr:`selected_nodes`).")
+    selected_nodes = property(lambda self: self._zone.selected,
+                              doc="FE nodes of the zone off the interface, ascending: the "
+                              "zone boundary's with 'fe', none with 'interface', the node "
+                              "selection's with 'interface+nodes' (``boundary=`` this "
+                              "array makes the same nodes FE-type).")
     order = property(lambda self: self._shape.order, doc="Reproducing order n.")
     kernel = property(lambda self: self._shape.kernel, doc="Kernel name.")
 
@@ -250,7 +273,9 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         return type(self)(self.mesh, elem, elements=self.tind, order=self.order,
                           support=self.support, kernel=self.kernel,
                           integration=self.integration, intorder=self.intorder,
-                          boundary=self.boundary, segment_points=self.segment_points,
+                          boundary=(self.selected_nodes if self.boundary == SELECTED_MODE
+                                    else self.boundary),
+                          segment_points=self.segment_points,
                           support_shape=self.support_shape)
 
     def project(self, interp, elements=None, dtype=None):

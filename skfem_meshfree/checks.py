@@ -32,7 +32,7 @@ from skfem import (
 )
 
 from .errors import InvalidMeshError
-from .geometry import diameters, inverse_map  # noqa: F401
+from .geometry import diameters, inverse_map, same_side_of_facets  # noqa: F401
 from .neighbours import bucket_grid, grid_count
 from .topology import ZoneTopology, zone_f2t
 
@@ -328,27 +328,13 @@ def _check_coincident(mesh, nodes, e):
 def _check_folds(mesh, topology):
     """Two zone simplices sharing a facet must lie on its two sides (an
     inverted simplex overlaps its neighbour: the mesh is folded)."""
-    dim = mesh.dim()
     f2t = zone_f2t(topology)
     find = np.flatnonzero(f2t[1] >= 0)
     if len(find) == 0:
         return
     t0, t1 = f2t[0, find], f2t[1, find]
     facets = topology.facets
-    fp = mesh.p[:, facets[:, find]]  # (dim, nfv, nf)
-    f0 = fp.mean(axis=1)
-    if dim == 1:
-        n = np.ones((1, len(find)))
-    elif dim == 2:
-        d = fp[:, 1] - fp[:, 0]
-        n = np.array([d[1], -d[0]])
-    else:
-        u, v = fp[:, 1] - fp[:, 0], fp[:, 2] - fp[:, 0]
-        n = np.cross(u.T, v.T).T
-    n = n / np.maximum(np.linalg.norm(n, axis=0), np.finfo(float).tiny)
-    s0 = (n * (mesh.p[:, mesh.t[:, t0]].mean(axis=1) - f0)).sum(axis=0)
-    s1 = (n * (mesh.p[:, mesh.t[:, t1]].mean(axis=1) - f0)).sum(axis=0)
-    fold = s0 * s1 > 0
+    fold = same_side_of_facets(mesh.p, mesh.t, mesh.p[:, facets[:, find]], t0, t1)
     if fold.any():
         k = np.flatnonzero(fold)[0]
         raise InvalidMeshError(

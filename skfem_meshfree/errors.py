@@ -102,3 +102,47 @@ class ScikitFemMismatchWarning(MeshfreeWarning):
     """The installed scikit-fem is not the one the assembly hooks are written
     for (see :mod:`skfem_meshfree._skfem_hooks`): they are not installed, and
     ``asm`` on a meshfree basis takes scikit-fem's generic, slower path."""
+
+
+# -- the explicit API's input checks (skfem_meshfree.explicit.inputs) ----------
+
+class InputValueError(MeshfreeError, ValueError):
+    """An argument of the explicit API has a value that cannot work: out of its
+    range, of the wrong shape or length, not finite, a DOF out of range or
+    prescribed twice, zones that overlap or leave the body in pieces.  The
+    message names the argument, what it got and what would work."""
+
+
+class InputTypeError(MeshfreeError, TypeError):
+    """An argument of the explicit API is of a type that cannot work: a string
+    or ``None`` where a number is wanted, floats where DOF indices are, a list
+    where a dict is, a value where a function of time is."""
+
+
+class IncompleteRunError(MeshfreeError, RuntimeError):
+    """``Model.run`` refuses to continue from a run that stopped part-way
+    through a step (interrupted, or stopped by an error after its time had
+    advanced): the model's time, displacements, velocities and history are
+    not of one instant.  Build the model again to run it further."""
+
+
+class UnusedElementsWarning(MeshfreeWarning):
+    """Some elements of the mesh are in no basis of an explicit ``Model``: the
+    body has no mass or stiffness there.  Silence it with
+    ``Model(..., allow_unused_elements=True)`` where the gap is meant."""
+
+
+class UnmergedNodesWarning(MeshfreeWarning):
+    """Two nodes of an FE zone lie at one place: an unmerged seam, a crack the
+    two sides do not feel across (``mesh.remove_duplicate_nodes()`` merges
+    them; a crack that is meant can stay)."""
+
+
+class InitialPenetrationWarning(MeshfreeWarning):
+    """A rigid tool of ``add_contact`` starts inside the body, by less than a
+    tenth of a node's size (deeper is refused): the contact force at t = 0
+    pushes those nodes out, work the problem may not mean."""
+
+
+__all__ += ["InputValueError", "InputTypeError", "IncompleteRunError",
+            "UnusedElementsWarning", "UnmergedNodesWarning", "InitialPenetrationWarning"]

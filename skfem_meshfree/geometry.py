@@ -9,7 +9,7 @@ npts)``; :func:`reference_margin` takes point-major ``(npts, dim)``.
 import numba
 import numpy as np
 
-__all__ = ["diameters", "inverse_map", "reference_margin"]
+__all__ = ["diameters", "inverse_map", "reference_margin", "same_side_of_facets"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -113,3 +113,23 @@ def inverse_map(mesh, elem, x, cells, maxiter=30):
     resid = np.abs(y - F).max(axis=0)
     X[:, ~(resid < 1e-10)] = np.nan
     return X
+
+
+def same_side_of_facets(p, t, fp, t0, t1):
+    """Whether the two cells of each shared facet lie on one side of it (the
+    mesh is folded there): the centroids of cells ``t0`` and ``t1`` (of the
+    cells ``t`` (nverts, ncells) with vertex coordinates ``p`` (dim, n))
+    against the facets with vertex coordinates ``fp`` (dim, nfv, nf)."""
+    dim = p.shape[0]
+    if dim == 1:
+        n = np.ones((1, fp.shape[2]))
+    elif dim == 2:
+        d = fp[:, 1] - fp[:, 0]
+        n = np.array([d[1], -d[0]])
+    else:
+        n = np.cross((fp[:, 1] - fp[:, 0]).T, (fp[:, 2] - fp[:, 0]).T).T
+    n = n / np.maximum(np.linalg.norm(n, axis=0), np.finfo(float).tiny)
+    f0 = fp.mean(axis=1)
+    s0 = (n * (p[:, t[:, t0]].mean(axis=1) - f0)).sum(axis=0)
+    s1 = (n * (p[:, t[:, t1]].mean(axis=1) - f0)).sum(axis=0)
+    return s0 * s1 > 0

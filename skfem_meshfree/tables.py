@@ -214,3 +214,47 @@ def merge_by_point(pptr, pnodes, pval, pgrad, fptr, fnodes, fval, fgrad):
                 grad[o, d] = fgrad[p, d]
             o += 1
     return ptr, nodes, val, grad
+
+
+def reference_lattice(elem, m):
+    """Points of the reference element of ``elem`` (dim, npts) on a lattice
+    with ``m`` points per edge, vertices and edges included: a tensor lattice
+    on lines, quadrilaterals and hexahedra, the simplex lattice on triangles
+    and tetrahedra."""
+    if m < 2:
+        raise ValueError(f"a sample lattice needs at least 2 points per edge, got {m}.")
+    dim = elem.dim if hasattr(elem, "dim") else elem.doflocs.shape[1]
+    s = np.linspace(0.0, 1.0, m)
+    grids = np.meshgrid(*([s] * dim), indexing="ij")
+    pts = np.array([g.ravel() for g in grids])
+    if elem.refdom.__name__ in ("RefTri", "RefTet"):
+        pts = pts[:, pts.sum(axis=0) <= 1.0 + 1e-12]
+    return pts
+
+
+def sample_gradients(basis, local):
+    """Values and gradients of the scalar shape functions of a meshfree basis
+    at the points ``local`` (dim, ns) of the reference element, in every
+    element of its zone: the interpolant itself (not the smoothed gradients
+    of its point table), each element's points evaluated from inside it
+    (one-sided at element edges and corners, where the coupled functions are
+    only continuous).
+
+    Returns
+    -------
+    cells : ndarray, (ncells * ns,)
+        The element of each sample (``ns`` consecutive samples each).
+    x : ndarray, (ncells * ns, dim)
+        Reference coordinates of the samples.
+    values : scipy.sparse.csr_matrix, (ncells * ns, nnodes)
+    gradients : list of csr_matrix
+        One like ``values`` per coordinate direction.
+    """
+    local = np.atleast_2d(np.asarray(local, dtype=np.float64))
+    tind = np.asarray(basis.tind, dtype=np.int64)
+    dim, ns = local.shape
+    x = np.asarray(basis.mapping.F(local, tind=tind))  # (dim, ncells, ns)
+    xp = np.ascontiguousarray(x.transpose(1, 2, 0).reshape(-1, dim))
+    cells = np.repeat(tind, ns)
+    values, gradients = basis.evaluate(xp.T, cells=cells)
+    return cells, xp, values.tocsr(), [g.tocsr() for g in gradients]

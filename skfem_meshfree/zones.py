@@ -3,8 +3,12 @@
 Eq. (1)-(4): with ``boundary="interface"`` the FE nodes of a zone are those it
 shares with elements outside it (the FE zone or another meshfree zone).
 Eq. (17), ``boundary="fe"`` (the default): the FE nodes are all nodes on the
-zone's boundary, interface and domain boundary alike.  Every other node of the
-zone is a particle.
+zone's boundary, interface and domain boundary alike.  Between the two, a node
+selection (an array of mesh nodes or a callable on coordinates,
+:func:`selected_boundary_nodes`) keeps the interface and the zone-boundary
+nodes it selects (``"interface+nodes"``): essential boundaries FE-type, a free
+or contact surface made of particles.  Every other node of the zone is a
+particle.
 
 :class:`Zone` gathers what the later stages read (integration schemes, shape
 functions, the nodal transform): the elements ``tind``, ``particles``,
@@ -53,6 +57,79 @@ from .topology import (  # noqa: F401
 
 BOUNDARY_MODES = ("fe", "interface")
 
+#: :attr:`Zone.boundary` of a zone whose FE nodes are its interface and a node
+#: selection (:func:`selected_boundary_nodes`).
+SELECTED_MODE = "interface+nodes"
+
+
+def _bad_boundary(boundary):
+    return ValueError(
+        f"boundary={boundary!r}; use 'fe' (eq. 17, FE functions on the whole zone "
+        "boundary), 'interface' (eq. 1-4) or a node selection: an array of mesh node "
+        "indices, a boolean mask over the mesh nodes, or a callable x -> bool on "
+        "coordinates (dim, npts), choosing zone-boundary nodes that keep FE "
+        "functions besides the interface.")
+
+
+def selected_boundary_nodes(mesh, tind, selection, topology=None, interface=None):
+    """The zone-boundary nodes a node selection keeps FE-type, beyond the interface.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+    tind : ndarray
+        Elements of the zone.
+    selection : array of int, array of bool or callable
+        Mesh node indices (nodes outside the zone are ignored: they carry FE
+        functions anyway; nodes inside the zone, off its boundary, are
+        refused), a boolean mask over the mesh nodes (the same), or a
+        callable ``x -> bool`` evaluated on the coordinates ``(dim, npts)``
+        of the zone's boundary nodes, like the ``facets`` callable of
+        scikit-fem's ``get_dofs``: ``lambda x: np.isclose(x[0], 0.0)``.
+    topology, interface : optional
+        The zone's :class:`ZoneTopology` and :func:`interface_nodes`.
+
+    Returns
+    -------
+    ndarray
+        Node indices, ascending, none of them an interface node.
+    """
+    if interface is None:
+        interface = interface_nodes(mesh, tind)
+    bnd = zone_boundary_nodes(mesh, tind, topology, interface)
+    if callable(selection):
+        keep = np.asarray(selection(mesh.p[:, bnd]))
+        if keep.shape != bnd.shape or keep.dtype != bool:
+            raise ValueError(
+                f"boundary: the callable must return one bool per point of the "
+                f"(dim, npts) coordinates it is given; for {len(bnd)} zone-boundary "
+                f"nodes it returned {keep.dtype} of shape {keep.shape}.")
+        chosen = bnd[keep]
+    else:
+        sel = np.asarray(selection)
+        if sel.dtype == bool:
+            if sel.shape != (mesh.nvertices,):
+                raise ValueError(f"boundary: a boolean node mask needs one entry per mesh "
+                                 f"node ({mesh.nvertices}), got shape {sel.shape}.")
+            sel = np.flatnonzero(sel)
+        elif sel.size and not np.issubdtype(sel.dtype, np.integer):
+            raise _bad_boundary(selection)
+        sel = sel.astype(np.int64).ravel()
+        if sel.size and (sel.min() < 0 or sel.max() >= mesh.nvertices):
+            raise ValueError(f"boundary: node indices must lie in [0, {mesh.nvertices}).")
+        inzone = np.zeros(mesh.nvertices, dtype=bool)
+        inzone[zone_nodes(mesh, tind)] = True
+        onbnd = np.zeros(mesh.nvertices, dtype=bool)
+        onbnd[bnd] = True
+        inner = sel[inzone[sel] & ~onbnd[sel]]
+        if len(inner):
+            raise ValueError(
+                f"boundary: node {inner[0]} (x = {np.round(mesh.p[:, inner[0]], 6)}) lies "
+                f"inside the meshfree zone, not on its boundary ({len(inner)} such "
+                "node(s)); only zone-boundary nodes can keep FE functions.")
+        chosen = np.unique(sel[onbnd[sel]])
+    return np.setdiff1d(chosen, interface)
+
 
 def classify_nodes(mesh, tind, boundary="fe", topology=None, interface=None):
     """Split the nodes of a meshfree zone into particles and FE nodes.
@@ -62,9 +139,11 @@ def classify_nodes(mesh, tind, boundary="fe", topology=None, interface=None):
     mesh : skfem.Mesh
     tind : ndarray
         Elements of the zone.
-    boundary : {"fe", "interface"}
+    boundary : {"fe", "interface"}, array or callable
         ``"fe"``: eq. (17), every zone-boundary node keeps its FE function;
-        ``"interface"``: eq. (1)-(4), only nodes shared with other zones do.
+        ``"interface"``: eq. (1)-(4), only nodes shared with other zones do;
+        a node selection (:func:`selected_boundary_nodes`): the interface
+        nodes and the zone-boundary nodes selected do.
     topology, interface : optional
         The zone's :class:`ZoneTopology` and :func:`interface_nodes`, if
         already known.
@@ -74,16 +153,18 @@ def classify_nodes(mesh, tind, boundary="fe", topology=None, interface=None):
     particles, fe_nodes : ndarray
         Node indices, ascending.
     """
-    if boundary not in BOUNDARY_MODES:
-        raise ValueError(f"boundary={boundary!r}; use 'fe' (eq. 17, FE functions "
-                         "on the whole zone boundary) or 'interface' (eq. 1-4).")
+    if isinstance(boundary, str) and boundary not in BOUNDARY_MODES:
+        raise _bad_boundary(boundary)
     nodes = zone_nodes(mesh, tind)
     if interface is None:
         interface = interface_nodes(mesh, tind)
-    if boundary == "fe":
+    if isinstance(boundary, str) and boundary == "fe":
         fe = zone_boundary_nodes(mesh, tind, topology, interface)
-    else:
+    elif isinstance(boundary, str):
         fe = interface
+    else:
+        fe = np.union1d(interface, selected_boundary_nodes(mesh, tind, boundary, topology,
+                                                           interface))
     keep = np.zeros(mesh.nvertices, dtype=bool)  # setdiff1d without sorting
     keep[nodes] = True
     keep[fe] = False
@@ -100,8 +181,9 @@ class Zone:
         The mesh's scalar linear element (for local coordinates).
     tind : ndarray
         The zone's elements (checked by :func:`~skfem_meshfree.checks.zone_elements`).
-    boundary : {"fe", "interface"}
-        Which zone nodes keep FE functions (:func:`classify_nodes`).
+    boundary : {"fe", "interface"}, array or callable
+        Which zone nodes keep FE functions (:func:`classify_nodes`): a mode,
+        or a node selection (:func:`selected_boundary_nodes`).
     support : float
         Normalized support c: :math:`a_I = c\\,h_I`.
     mapping : skfem Mapping
@@ -141,13 +223,21 @@ class Zone:
         All node coordinates (what FE functions are attached to).
     interface : ndarray
         Zone nodes shared with elements outside the zone.
+    boundary : str
+        ``"fe"``, ``"interface"`` or, for a node selection,
+        ``"interface+nodes"`` (:data:`SELECTED_MODE`).
+    selected : ndarray
+        The FE nodes that are not interface nodes (ascending): the zone
+        boundary's for ``"fe"``, none for ``"interface"``, the selection's
+        for ``"interface+nodes"``.  ``boundary=selected`` makes the same
+        nodes FE-type again.
     """
 
     def __init__(self, mesh, elem, tind, boundary, support, mapping,
                  support_shape="isotropic", topology=None):
         self.mesh, self.elem, self.mapping = mesh, elem, mapping
         self.tind = np.asarray(tind, dtype=np.int64)
-        self.boundary = boundary
+        self.boundary = boundary if isinstance(boundary, str) else SELECTED_MODE
         self.support = float(support)
         self.support_shape = check_support_shape(support_shape)
         self.dim = mesh.dim()
@@ -159,6 +249,7 @@ class Zone:
             mesh, self.tind, boundary, self.topology, self.interface)
         self.is_fe = np.zeros(mesh.nvertices, dtype=bool)
         self.is_fe[self.fe_nodes] = True
+        self.selected = np.setdiff1d(self.fe_nodes, self.interface)
         # every edge at a particle is an edge of a zone element
         self.h = nodal_lengths(mesh, self.particles, self.support_shape,
                                edges=self.topology.edges)

@@ -181,3 +181,28 @@ def test_step_loop_by_hand_is_the_run():
         assert diff[k] == 0.0, k
     assert diff["max effective plastic strain"] > 0.1
     assert diff["contact force on the tool"][1] > 0.0
+
+
+@pytest.mark.slow
+def test_forging_fe_folds_and_the_coupled_model_outlasts_it(tmp_path):
+    """The forging example on 40 x 30 to 0.8 in (about 3 minutes): FE-only stops
+    with a corner-Jacobian fold of a top-layer quad at the punch face
+    (measured 0.745 in, element 119, reference corner (0.2, 1.5)); the coupled
+    model, its contact surface made of particles, reaches 0.8 in with no fold
+    at 11 samples per cell edge (its first fold, at 5 samples, 0.812 in),
+    its punch force (running means) within 3% of FE-only's before FE's fold,
+    its energy balance below 1e-3 past the first contact."""
+    fg = load_example("forging")
+    fe, fe_data = fg.run(40, False, 0.8, out=tmp_path, progress=False)
+    f = fe["failure"]
+    assert f["kind"] == "inverted element" and f["fold"] == "corner" and f["value"] <= 0
+    assert 0.68 < f["stroke in"] < 0.78 and f["x"][1] == pytest.approx(fg.H)
+    assert fe["first fold stroke in"] == pytest.approx(f["stroke in"], abs=1e-3)
+    co, co_data = fg.run(40, True, 0.8, out=tmp_path, progress=False)
+    assert co["failure"] is None and co["reached stroke in"] == pytest.approx(0.8)
+    assert co["first fold stroke in"] is None
+    model = co_data[5]  # dense: 11 samples per cell edge at the final state
+    assert len(fg.folded_cells(co_data, model.nodal(model.d), samples=11)) == 0
+    assert co["max energy balance error past 0.01 in"] < 1e-3
+    s_fold = f["stroke in"]
+    assert fg.compare(fe_data, co_data, 0.1, s_fold - 0.03, window=0.02) < 0.03

@@ -16,7 +16,7 @@ import skfem
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 from skfem.models.poisson import laplace
 
-from skfem_meshfree import MeshfreeBasis, condense_nodal
+from skfem_meshfree import MeshfreeBasis, MeshfreeFacetBasis, condense_nodal
 
 from .helpers import make_mesh, with_zones
 
@@ -220,3 +220,35 @@ def test_quadratic_patch_order2():
     assert e_scni > 1e-4
     assert e_lbi > 1e-5
     assert e_scni > e_lbi
+
+
+@pytest.mark.parametrize("problem", ["elasticity", "poisson"])
+def test_linear_patch_with_selected_fe_nodes_is_exact(problem):
+    """``boundary=`` the nodes of the Dirichlet edges: FE-type where the values
+    are imposed (plain condense), particles on the loaded edge x = 1 (its
+    traction through MeshfreeFacetBasis): LBI stays exact (measured 1e-15),
+    unlike ``"interface"`` with nodal data (eq. 16)."""
+    vector = problem == "elasticity"
+    m = with_zones(make_mesh("quad", 10, 0.2, 11))
+    e = skfem.ElementVector(skfem.ElementQuad1()) if vector else skfem.ElementQuad1()
+    bf = m.boundary_facets()
+    loaded = np.isclose(m.p[0, m.facets[:, bf]].mean(axis=0), 1.0)
+    fe = skfem.Basis(m, e, elements="fe")
+    mf = MeshfreeBasis(m, e, elements="mf", order=1, support=2.0,
+                       boundary=m.facets[:, bf[~loaded]].ravel())
+    assert mf.boundary == "interface+nodes"
+    right = np.isclose(m.p[0], 1.0) & (m.p[1] > 0) & (m.p[1] < 1)
+    assert np.array_equal(mf.particles[np.isin(mf.particles, m.boundary_nodes())],
+                          np.flatnonzero(right))
+    K = skfem.asm(linear_elasticity(LAM, MU) if vector else laplace, [fe, mf])
+    fb = MeshfreeFacetBasis(mf, facets=bf[loaded])
+    if vector:
+        u = np.zeros(fe.N)
+        u[fe.nodal_dofs[0]], u[fe.nodal_dofs[1]] = elastic_exact(m.p)
+        t = stress() @ np.array([1.0, 0.0])
+        f = skfem.asm(skfem.LinearForm(lambda v, w: t[0] * v[0] + t[1] * v[1]), fb)
+    else:
+        u = 1.0 + 2.0 * m.p[0] - 3.0 * m.p[1]
+        f = skfem.asm(skfem.LinearForm(lambda v, w: 2.0 * v), fb)
+    d = skfem.solve(*skfem.condense(K, f, x=u, D=fe.get_dofs(bf[~loaded]).flatten()))
+    assert np.abs(mf.nodal_values(d) - u).max() / np.abs(u).max() < 1e-12

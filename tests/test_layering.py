@@ -43,7 +43,7 @@ STAGES = [
 ]
 
 #: The only core modules ``explicit/`` may import.
-EXPLICIT_SEAMS = {"tables", "_csr", "_threads", "errors"}
+EXPLICIT_SEAMS = {"tables", "geometry", "_csr", "_threads", "errors"}
 
 #: The only file that may assign to scikit-fem classes.
 HOOKS = "_skfem_hooks.py"
@@ -314,12 +314,14 @@ def test_a_long_function_is_found(broken, tmp_path):
 
 
 def test_model_run_delegates_to_the_driver():
-    """``Model.run`` stays a short face over ``explicit/run.py`` (under 40 lines,
-    docstring included)."""
+    """``Model.run`` stays a short face over ``explicit/run.py``: its body
+    (after the docstring, which documents every argument) is under 10 lines,
+    the whole under 50."""
     tree = ast.parse((PACKAGE / "explicit" / "model.py").read_text())
     model = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Model")
     run = next(n for n in model.body if isinstance(n, ast.FunctionDef) and n.name == "run")
-    assert run.end_lineno - run.lineno + 1 < 40
+    assert run.end_lineno - run.lineno + 1 < 50
+    assert run.end_lineno - run.body[1].lineno + 1 < 10
     calls = {n.func.attr for n in ast.walk(run) if isinstance(n, ast.Call)
              and isinstance(n.func, ast.Attribute)}
     assert {"StepControl", "run"} <= calls

@@ -35,15 +35,16 @@ def reproduction_errors(basis, npts=60, seed=0):
     return err_v, err_g
 
 
-@settings(max_examples=60, deadline=None)
-@given(kind=st.sampled_from(["line", "tri", "quad", "tet", "hex"]),
-       order=st.sampled_from([0, 1, 2]),
-       kernel=st.sampled_from(["cubic", "quadratic"]),
-       boundary=st.sampled_from(["fe", "interface"]),
-       fe_zone=st.booleans(),
-       jitter=st.sampled_from([0.0, 0.2]),
-       seed=st.integers(0, 1000))
-def test_reproduction_property(kind, order, kernel, boundary, fe_zone, jitter, seed):
+_CASES = dict(kind=st.sampled_from(["line", "tri", "quad", "tet", "hex"]),
+              order=st.sampled_from([0, 1, 2]),
+              kernel=st.sampled_from(["cubic", "quadratic"]),
+              boundary=st.sampled_from(["fe", "interface"]),
+              fe_zone=st.booleans(),
+              jitter=st.sampled_from([0.0, 0.2]),
+              seed=st.integers(0, 1000))
+
+
+def _reproduces(kind, order, kernel, boundary, fe_zone, jitter, seed):
     if kind == "line":
         jitter = 0.0
     m = with_zones(make_mesh(kind, 8, jitter, seed), fe_zone)
@@ -54,6 +55,22 @@ def test_reproduction_property(kind, order, kernel, boundary, fe_zone, jitter, s
     ev, eg = reproduction_errors(mf, seed=seed)
     assert ev < 1e-10, (ev, eg)
     assert eg < 1e-10, (ev, eg)
+
+
+@settings(max_examples=20, deadline=None)
+@given(**_CASES)
+def test_reproduction_property(kind, order, kernel, boundary, fe_zone, jitter, seed):
+    """Random meshes, orders, windows, boundary modes and seeds (20 draws; the
+    slow set draws 200): linear (order) fields reproduced to 1e-10."""
+    _reproduces(kind, order, kernel, boundary, fe_zone, jitter, seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=200, deadline=None)
+@given(**_CASES)
+def test_reproduction_property_many_draws(kind, order, kernel, boundary, fe_zone, jitter,
+                                          seed):
+    _reproduces(kind, order, kernel, boundary, fe_zone, jitter, seed)
 
 
 @pytest.mark.parametrize("kind", ["line", "tri", "quad", "tet", "hex"])

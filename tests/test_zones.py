@@ -80,3 +80,47 @@ def test_old_names_stay_importable():
     for old in ("_filter_candidates", "_grouped_pairs", "_support_groups", "_group_trees",
                 "_cell_boxes", "_ball_counts", "_grid_count"):
         assert getattr(neighbours, old) is getattr(neighbours, old[1:])
+
+
+def test_boundary_node_selection():
+    """A node selection keeps FE functions on the interface and the selected
+    zone-boundary nodes: a callable on coordinates, node indices (nodes off
+    the zone ignored, inside it refused) and a boolean mask select alike;
+    ``boundary`` reads ``"interface+nodes"``, copies keep the selection, and
+    the coupled functions still reproduce linear fields (nodal values and
+    integration points)."""
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 2, 9), np.linspace(0, 1, 5))
+    m = m.with_subdomains({"mf": lambda x: x[0] < 1.0, "fe": lambda x: x[0] > 1.0})
+    tind = m.subdomains["mf"]
+    edges = lambda x: np.isclose(x[0], 0.0) | np.isclose(x[1], 0.0)  # noqa: E731
+    by_call = Z.selected_boundary_nodes(m, tind, edges)
+    assert np.array_equal(by_call, np.flatnonzero(edges(m.p) & (m.p[0] < 1.0)))
+    everywhere = np.flatnonzero(edges(m.p))  # some in the FE zone: ignored
+    assert np.array_equal(Z.selected_boundary_nodes(m, tind, everywhere), by_call)
+    assert np.array_equal(Z.selected_boundary_nodes(m, tind, edges(m.p)), by_call)
+    p, fe = Z.classify_nodes(m, tind, edges)
+    assert np.array_equal(fe, np.union1d(Z.interface_nodes(m, tind), by_call))
+    top = np.isclose(m.p[1], 1.0) & (m.p[0] > 0) & (m.p[0] < 1.0)
+    assert np.isin(np.flatnonzero(top), p).all()  # the free surface: particles
+    inner = np.flatnonzero((m.p[0] == 0.5) & (m.p[1] == 0.5))
+    for bad, match in ((inner, "inside the meshfree zone"), ([99], r"in \[0, 45\)"),
+                       (np.ones(3, dtype=bool), "one entry per mesh node"),
+                       (lambda x: x[0], "one bool per point"), ([0.5], "node selection")):
+        with pytest.raises(ValueError, match=match):
+            Z.classify_nodes(m, tind, bad)
+    e = skfem.ElementVector(skfem.ElementQuad1())
+    mf = MeshfreeBasis(m, e, elements="mf", support=2.0, boundary=edges)
+    assert mf.boundary == "interface+nodes"
+    assert np.array_equal(mf.selected_nodes, by_call)
+    assert np.array_equal(mf.fe_nodes, fe)
+    sc = mf.with_element(skfem.ElementQuad1())
+    assert sc.boundary == mf.boundary and np.array_equal(sc.particles, mf.particles)
+    assert np.array_equal(MeshfreeBasis(m, skfem.ElementQuad1(), elements="mf",
+                                        boundary="fe").selected_nodes,
+                          np.setdiff1d(Z.zone_boundary_nodes(m, tind),
+                                       Z.interface_nodes(m, tind)))
+    # linear reproduction: coefficients = a linear field's nodal values
+    lin = 0.3 + 0.7 * m.p[0] - 0.2 * m.p[1]
+    assert np.abs(sc.nodal_values(lin) - lin).max() < 1e-12
+    x = sc.global_coordinates()
+    assert np.abs(np.asarray(sc.interpolate(lin)) - (0.3 + 0.7 * x[0] - 0.2 * x[1])).max() < 1e-12

@@ -20,7 +20,12 @@ from .contact import (
     RigidPolyline,
     RigidSphere,
 )
-from .errors import InvertedElementError, SimulationError, StableStepCollapseError
+from .errors import (
+    FoldWarning,
+    InvertedElementError,
+    SimulationError,
+    StableStepCollapseError,
+)
 from .integrator import CentralDifference
 from .kinematics import smooth_ramp
 from .materials import (
@@ -37,6 +42,7 @@ from .state import EnergyAccount, State
 
 __all__ = ["Model", "Result", "Material", "LinearElastic", "StVenantKirchhoff", "NeoHookean",
            "J2Plasticity", "SimulationError", "InvertedElementError", "StableStepCollapseError",
+           "FoldWarning",
            "smooth_ramp",
            "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline",
            "CentralDifference", "State", "EnergyAccount", "StepControl", "ContactMethod",

@@ -5,9 +5,9 @@ the :class:`~skfem_meshfree.explicit.record.Result` recorded until the
 failure.  All derive from :class:`skfem_meshfree.errors.MeshfreeError` and
 from ``RuntimeError``.
 """
-from ..errors import MeshfreeError
+from ..errors import MeshfreeError, MeshfreeWarning
 
-__all__ = ["SimulationError", "InvertedElementError", "StableStepCollapseError"]
+__all__ = ["SimulationError", "InvertedElementError", "StableStepCollapseError", "FoldWarning"]
 
 
 class SimulationError(MeshfreeError, RuntimeError):
@@ -20,15 +20,39 @@ class SimulationError(MeshfreeError, RuntimeError):
 
 
 class InvertedElementError(SimulationError):
-    """:math:`\\det F \\le 0` at an integration point (FE element inversion or
-    meshfree map folding).  Attributes ``time``, ``zone`` (basis index),
-    ``cell`` (mesh element), ``point`` (index in the zone's point table) and
-    ``x`` (its reference coordinates)."""
+    """A map folded: the run stops (``Model.run(fold_check="error")``, the
+    default; :mod:`~skfem_meshfree.explicit.distortion`).
+
+    What was checked is ``kind``:
+
+    * ``"corner"``: an FE cell's Jacobian, current over reference, at a
+      corner (quadrilaterals, exact), at the cell (triangles, tetrahedra:
+      det F, exact) or at a point of the {0, 1/2, 1} lattice (hexahedra, the
+      corners among them);
+    * ``"sample"``: det F of a meshfree zone's displacement interpolant at a
+      sample point of a background cell, between the integration points;
+    * ``"point"``: det F <= 0 (or not finite) at an integration point, where
+      the stress update found it (the last resort, with every check off).
+
+    Attributes ``time``, ``step``, ``zone`` (basis index), ``cell`` (mesh
+    element), ``x`` (reference coordinates of the folded point), ``x_current``
+    (its current position), ``value`` (the ratio or det F found), ``folded``
+    (how many cells were folded at that check) and, for ``"point"``,
+    ``point`` (index in the zone's point table)."""
 
     def __init__(self, message, result=None, time=None, zone=None, cell=None,
-                 point=None, x=None):
+                 point=None, x=None, kind="point", x_current=None, value=None, step=None,
+                 folded=None):
         super().__init__(message, result, time)
         self.zone, self.cell, self.point, self.x = zone, cell, point, x
+        self.kind, self.x_current, self.value = kind, x_current, value
+        self.step, self.folded = step, folded
+
+
+class FoldWarning(MeshfreeWarning, RuntimeWarning):
+    """A map folded in a run with ``fold_check="warn"``: at each check that
+    finds cells no earlier check reported (per zone), the message of
+    :class:`InvertedElementError` for the worst of them."""
 
 
 class StableStepCollapseError(SimulationError):

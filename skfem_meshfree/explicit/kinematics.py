@@ -11,16 +11,19 @@ import numpy as np
 from scipy.sparse import coo_matrix, identity
 from scipy.sparse.linalg import splu
 
-__all__ = ["DofMap", "NodalMap", "Prescribed", "dof_array", "prescribe_half", "smooth_ramp"]
+from ..errors import InputValueError
+from .inputs import Range, TimeFunction, dof_indices, finite, nodal_array, real_array
+
+__all__ = ["DofMap", "NodalMap", "Prescribed", "dof_array", "fix_targets", "prescribe_half",
+           "smooth_ramp"]
 
 
 def smooth_ramp(duration, value=1.0):
     r"""A smooth ramp from 0 to ``value`` over ``duration``, then constant:
     :math:`r(t) = t/T - \sin(2\pi t/T)/(2\pi)`, whose rate starts and ends
     at zero (no shock at either end).  Returns a function of t."""
-    T = float(duration)
-    if not T > 0:
-        raise ValueError(f"smooth_ramp: duration={duration!r} must be positive.")
+    T = Range("the ramp's duration", gt=0.0).check("smooth_ramp: duration", duration)
+    value = finite("smooth_ramp: value", real_array("smooth_ramp: value", value))
 
     def ramp(t):
         s = np.clip(np.asarray(t, dtype=np.float64) / T, 0.0, 1.0)
@@ -58,11 +61,10 @@ class DofMap:
         return node[dofs], comp[dofs]
 
     def to_nodes(self, x, name):
-        """A vector of length N as ``(nnodes, dim)`` (a copy)."""
-        x = np.asarray(x, dtype=np.float64).ravel()
-        if x.shape != (self.N,):
-            raise ValueError(f"{name}: expected a vector of length N = {self.N}, got {x.size}.")
-        return x[self.dofs.T].copy()  # (nnodes, dim)
+        """A vector of length N, or an array ``(dim, nnodes)`` (component, node:
+        as ``u[basis.nodal_dofs]``) or ``(nnodes, dim)``, as ``(nnodes, dim)``
+        (a copy); refused unless finite (:func:`.inputs.nodal_array`)."""
+        return nodal_array(name, x, self.dofs)
 
     def from_nodes(self, a):
         """A ``(nnodes, dim)`` array as a vector of length N."""
@@ -133,16 +135,38 @@ class NodalMap:
 
 class Prescribed:
     """Prescribed displacement or velocity (``kind``) of the (node, component)
-    pairs ``node``, ``comp``: a value, one per pair, or a function of time."""
+    pairs ``node``, ``comp``: a value, one per pair (in their order), or a
+    function of time returning either (checked at every call: a
+    :class:`~.inputs.TimeFunction`).  ``name`` names it in messages."""
 
-    def __init__(self, node, comp, kind, value):
+    def __init__(self, node, comp, kind, value, name=None):
         self.node, self.comp, self.kind = node, comp, kind
         self.value = value
+        self.name = name or f"fix(..., {kind}=...)"
+        n = len(node)
+        wants = f"one number, or {n} (one per DOF, in the order the DOFs were given)"
+        self._f = self._const = None
+        if callable(value):
+            self._f = TimeFunction(self.name, value, ((), (n,)), wants)
+            return
+        a = real_array(self.name, value)
+        if a.shape not in ((), (n,)):
+            raise InputValueError(f"{self.name}: {a.size} value(s) of shape {a.shape} for {n} "
+                                  f"DOFs; give {wants}.")
+        self._const = np.broadcast_to(finite(self.name, a), self.node.shape)
 
     def at(self, t):
-        """The prescribed values at time t, shape ``node.shape``."""
-        v = self.value(t) if callable(self.value) else self.value
-        return np.broadcast_to(np.asarray(v, dtype=np.float64), self.node.shape)
+        """The prescribed values at time t, shape ``node.shape`` (a function
+        returning a bad value stops the run: :class:`~.errors.SimulationError`)."""
+        if self._f is None:
+            return self._const
+        return np.broadcast_to(self._f(t), self.node.shape)
+
+    def validate(self, t):
+        """The values at time t, a bad one refused as at set-up (``InputValueError``)."""
+        if self._f is None:
+            return self._const
+        return np.broadcast_to(self._f.validate(t), self.node.shape)
 
 
 def prescribe_half(prescribed, v_half, d, t, dt):
@@ -153,3 +177,37 @@ def prescribe_half(prescribed, v_half, d, t, dt):
             v_half[pr.node, pr.comp] = pr.at(t + 0.5 * dt)
         else:
             v_half[pr.node, pr.comp] = (pr.at(t + dt) - d[pr.node, pr.comp]) / dt
+
+
+def fix_targets(dof_map, dofs, value, particle, fixed, prescribed):
+    """The (node, component) pairs that ``fix(dofs, ...=value)`` prescribes,
+    in the order the DOFs are given (:func:`.inputs.dof_indices`).  A DOF
+    listed twice is taken once where ``value`` is one number, refused where
+    the values are per DOF; a particle's DOF, or one that an earlier
+    prescription in ``prescribed`` holds (``fixed``), is refused."""
+    d = dof_indices("fix: dofs", dofs, dof_map.N)
+    uniq, first, count = np.unique(d, return_index=True, return_counts=True)
+    if len(uniq) < len(d):
+        if callable(value) or np.ndim(value) != 0:
+            raise InputValueError(
+                f"fix: DOF {uniq[count > 1][0]} is listed {count.max()} times with values one "
+                "per DOF (or a function of time): list each DOF once.")
+        d = d[np.sort(first)]
+    node, comp = dof_map.node_comp(d)
+    part = particle[node]
+    if part.any():
+        raise InputValueError(
+            f"fix: DOF {d[part][0]} belongs to node {node[part][0]}, a particle of a "
+            "meshfree zone (its coefficient is not a nodal value); prescribe motion "
+            "on FE-type DOFs only. With boundary='fe' every zone-boundary node is "
+            "FE-type; put the constrained nodes on the zone's boundary.")
+    taken = fixed[node, comp]
+    if taken.any():
+        k = int(np.flatnonzero(taken)[0])
+        j = next(i for i, pr in enumerate(prescribed)
+                 if np.any((pr.node == node[k]) & (pr.comp == comp[k])))
+        raise InputValueError(
+            f"fix: DOF {d[k]} (node {node[k]}, component {comp[k]}) is prescribed already, by "
+            f"fix call {j + 1} ({prescribed[j].kind}; {int(taken.sum())} such DOF(s)): a DOF "
+            "takes one prescription. Leave it out of one of the calls.")
+    return node, comp

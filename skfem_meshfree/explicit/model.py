@@ -10,9 +10,11 @@ of eq. (19) (or the consistent mass, for verification; :mod:`.inertia`).
 
 Unknowns are the generalized coefficients d (eq. 13), stored node by node as
 ``(nnodes, dim)``; prescribed motion acts on FE-type DOFs only (with
-``boundary="fe"`` every meshfree-zone boundary node is one), and nodal output
-is :math:`\hat u = A d` (:mod:`.kinematics`).  :meth:`Model.run` is the
-driver of :mod:`.run`.
+``boundary="fe"`` every meshfree-zone boundary node is one; a node selection
+as ``boundary`` keeps the selected ones FE-type), contact on any boundary
+node (particles through :math:`\hat u_c = A_c d` and the forces through
+:math:`A_c^T`), and nodal output is :math:`\hat u = A d` (:mod:`.kinematics`).
+:meth:`Model.run` is the driver of :mod:`.run`.
 
 Examples
 --------
@@ -29,9 +31,9 @@ Examples
 (44, True)
 """
 import numpy as np
-from skfem import ElementVector
 
 from .._threads import force_threads
+from ..errors import InputValueError
 from ..tables import point_table
 from . import run as _driver
 from .contact import ContactView, contact_method
@@ -48,42 +50,31 @@ from .force import (  # noqa: F401 - the names this module exported
     solid_stresses,
 )
 from .inertia import Mass
-from .kinematics import DofMap, NodalMap, Prescribed, dof_array, smooth_ramp
+from .inputs import TimeFunction, check_run_arguments
+from .kinematics import (  # noqa: F401 - dof_array: a name this module exported
+    DofMap,
+    NodalMap,
+    Prescribed,
+    dof_array,
+    fix_targets,
+    smooth_ramp,
+)
 from .materials import Material, check_law, initial_history  # noqa: F401
+from .model_checks import (
+    check_contact_arguments,
+    check_model_arguments,
+    check_start_outside,
+    check_zones,
+)
 from .output import OutputWriter, frame_safe
 from .record import Result
 from .stable import StableStep, StepFollower, lanczos_max  # noqa: F401
-from .state import EnergyAccount, State
+from .state import EnergyAccount, State, run_guard
 from .zone_force import THREADED_FORCE_POINTS, ZoneForce, internal_force_into
 
 __all__ = ["Model", "Result", "smooth_ramp", "SimulationError", "InvertedElementError",
            "StableStepCollapseError", "THREADED_FORCE_POINTS", "force_threads", "frame_safe",
            "OutputWriter"]
-
-
-def _as_list(x, n, name):
-    if isinstance(x, (list, tuple)):
-        if len(x) != n:
-            raise ValueError(f"{name}: {len(x)} given for {n} bases; give one, or one "
-                             "per basis.")
-        return list(x)
-    return [x] * n
-
-
-def _check_bases(bases):
-    """The bases' mesh and dimension, after checking they fit one model."""
-    if not bases:
-        raise ValueError("Model needs at least one basis.")
-    mesh = bases[0].mesh
-    dim = mesh.dim()
-    for b in bases:
-        if b.mesh is not mesh:
-            raise ValueError("all bases of a Model must be on the same mesh object.")
-        if not isinstance(b.elem, ElementVector) or b.elem.dim != dim:
-            raise ValueError(
-                f"Model needs vector bases: ElementVector of the mesh's linear element "
-                f"({dim} components), got {type(b.elem).__name__}.")
-    return mesh, dim
 
 
 class Model:
@@ -109,6 +100,16 @@ class Model:
     mass_scale : float
         Uniform density factor for quasi-static runs (>= 1); the added mass is
         reported in :attr:`Result.added_mass`.
+    allow_unused_elements : bool
+        Accept mesh elements in no basis without a word.  By default they
+        give an :class:`~skfem_meshfree.errors.UnusedElementsWarning` (the
+        body has no mass or stiffness there), and are refused where leaving
+        them out cuts the body into more pieces than the mesh has.
+
+    The arguments are checked by :mod:`.inputs`, the zones together by
+    :mod:`.model_checks`: two bases sharing an element, tangled, folded or
+    zero-size FE elements are refused; nodes of the zones at one place (an
+    unmerged seam) give an :class:`~skfem_meshfree.errors.UnmergedNodesWarning`.
 
     Attributes
     ----------
@@ -122,33 +123,23 @@ class Model:
     energy : EnergyAccount
     """
 
-    def __init__(self, bases, material, density, mass="lumped", fbar=None, mass_scale=1.0):
-        bases = list(bases) if isinstance(bases, (list, tuple)) else [bases]
-        mesh, dim = _check_bases(bases)
-        if mass not in ("lumped", "consistent"):
-            raise ValueError(f"mass={mass!r}; use 'lumped' (eq. 19) or 'consistent' (eq. 12).")
-        if not (np.isfinite(mass_scale) and mass_scale >= 1.0):
-            raise ValueError(f"mass_scale={mass_scale!r} must be a number >= 1.")
+    def __init__(self, bases, material, density, mass="lumped", fbar=None, mass_scale=1.0,
+                 allow_unused_elements=False):
+        bases, mesh, dim, self.materials, self.densities, fb, self.mass_scale = \
+            check_model_arguments(bases, material, density, mass, fbar, mass_scale,
+                                  allow_unused_elements)
         self.mesh, self.dim, self.bases = mesh, dim, bases
         self.N = bases[0].N
         self.nnodes = mesh.nvertices
         self.dofs = np.atleast_2d(np.asarray(bases[0].nodal_dofs))  # (dim, nnodes)
-        for b in bases[1:]:
-            if not np.array_equal(np.asarray(b.nodal_dofs), self.dofs):
-                raise ValueError("all bases of a Model must share one DOF numbering.")
-        self.materials = _as_list(material, len(bases), "material")
         for mt in self.materials:
             check_law(mt)
-        self.densities = [float(r) for r in _as_list(density, len(bases), "density")]
-        if not all(np.isfinite(r) and r > 0 for r in self.densities):
-            raise ValueError(f"density={density!r} must be positive.")
-        fb = _as_list(fbar, len(bases), "fbar")
+        check_zones(mesh, bases, allow_unused_elements)
         self.fbar = [mt.plastic if f is None else bool(f) for f, mt in zip(fb, self.materials)]
         tables = [point_table(b) for b in bases]
         self.zone_forces = [ZoneForce(z, b, tb, mt, fbz, self.nnodes, dim) for z, (b, tb, mt, fbz)
                             in enumerate(zip(bases, tables, self.materials, self.fbar))]
         self.mass_kind = mass
-        self.mass_scale = float(mass_scale)
         self.mass = Mass(tables, self.densities, self.mass_scale, mass, self.nnodes, dim)
         self.nodal_map = NodalMap(bases, self.nnodes)
         self.dof_map = DofMap(self.dofs, self.N)
@@ -216,42 +207,44 @@ class Model:
 
         Parameters
         ----------
-        dofs : array of int or DofsView
-            Global DOFs (scikit-fem numbering).
+        dofs : array of int, DofsView or boolean mask of length N
+            Global DOFs (scikit-fem numbering), in the order of the values.
         displacement, velocity : float, array or callable
-            Exactly one: a value for all DOFs, one per DOF, or a function of
-            time returning either.
+            Exactly one: a value for all DOFs, one per DOF (in the order of
+            ``dofs``), or a function of time returning either (checked at
+            every call: finite, of one of those shapes).
+
+        A DOF listed twice is taken once where the value is one number (and
+        refused where the values are per DOF); a DOF that an earlier call
+        prescribes is refused (a DOF takes one prescription), as are
+        particles' DOFs and non-finite values.
         """
         if (displacement is None) == (velocity is None):
-            raise ValueError("fix: give exactly one of displacement= or velocity=.")
-        d = dof_array(dofs, self.N)
-        node, comp = self.dof_map.node_comp(d)
-        part = self.particle_mask[node]
-        if part.any():
-            raise ValueError(
-                f"fix: DOF {d[part][0]} belongs to node {node[part][0]}, a particle of a "
-                "meshfree zone (its coefficient is not a nodal value); prescribe motion "
-                "on FE-type DOFs only. With boundary='fe' every zone-boundary node is "
-                "FE-type; put the constrained nodes on the zone's boundary.")
+            raise InputValueError("fix: give exactly one of displacement= or velocity=.")
         kind = "displacement" if displacement is not None else "velocity"
         value = displacement if displacement is not None else velocity
-        pr = Prescribed(node, comp, kind, value)
-        pr.at(0.0)  # validates the shape now
+        node, comp = fix_targets(self.dof_map, dofs, value, self.particle_mask, self.fixed,
+                                 self.prescribed)
+        pr = Prescribed(node, comp, kind, value, name=f"fix(..., {kind}=...)")
+        now = pr.validate(self.t)
         self.prescribed.append(pr)
         self.fixed[node, comp] = True
         if kind == "displacement":
-            self.d[node, comp] = pr.at(self.t)
+            self.d[node, comp] = now
 
     def add_contact(self, tool, nodes, friction=0.0, penalty=None, name="punch",
                     method="penalty", facet_points=None):
         r"""Penalty (or kinematic) contact with Coulomb friction between a rigid
-        ``tool`` and FE-type mesh ``nodes`` (:mod:`.contact`).
+        ``tool`` and boundary ``nodes`` (:mod:`.contact`).
 
         Parameters
         ----------
         tool : RigidPlane, RigidCircle, RigidSphere, RigidCylinder or RigidPolyline
         nodes : array of int
-            Mesh node indices on the boundary (not particles).
+            Mesh node indices on the boundary.  Particles among them are
+            taken at their nodal values :math:`\hat u_c = A_c d` (rows of
+            :attr:`A`), their contact forces mapped back by :math:`A_c^T`
+            (the transformation method); FE-type nodes as they are.
         friction : float
             Coulomb coefficient :math:`\mu`.
         penalty : float, optional
@@ -276,24 +269,29 @@ class Model:
             Gauss points per facet of ``method="segment"`` (default 4).
         """
         if any(c.name == name for c in self.contacts):
-            raise ValueError(f"add_contact: a contact named {name!r} exists already.")
+            raise InputValueError(f"add_contact: a contact named {name!r} exists already.")
+        nodes = check_contact_arguments(self.nnodes, tool, nodes, friction, penalty)
         cls = contact_method(method)
         ct = cls(ContactView.of(self), tool, nodes, friction, penalty, name, facet_points)
+        check_start_outside(ct, self.mesh.p[:, ct.nodes].T + ct.nodal(self.d), self.t)
         ct.estimated(self.d)
         self.contacts.append(ct)
         self.stable_step.forget()
         return ct
 
     def add_force(self, f, amplitude=None):
-        """An external load ``f`` (a global vector of length N) times
-        ``amplitude(t)`` (default 1)."""
-        f = np.asarray(f, dtype=np.float64).ravel()
-        if f.shape != (self.N,):
-            raise ValueError(f"add_force: the load vector has length {f.size}, the model "
-                             f"has N = {self.N} DOFs.")
-        if amplitude is not None and not callable(amplitude):
-            raise ValueError("add_force: amplitude must be a function of time t.")
-        self.loads.append((f[self.dofs.T].copy(), amplitude))
+        """An external load ``f`` times ``amplitude(t)`` (default 1).
+
+        ``f``: a global vector of length N (scikit-fem numbering), or an
+        array ``(dim, nnodes)`` (as ``u[basis.nodal_dofs]``) or ``(nnodes,
+        dim)``, finite; ``amplitude``: a function of time returning one
+        finite number (checked at every call)."""
+        f = self.dof_map.to_nodes(f, "add_force: f")
+        if amplitude is not None:
+            amplitude = TimeFunction("add_force: amplitude", amplitude, ((),),
+                                     "one real number (the load's factor at t)")
+            amplitude.validate(self.t)
+        self.loads.append((f, amplitude))
 
     def coefficients(self, nodal):
         """Coefficients :math:`d = A^{-1}\\hat u` of nodal values (nnodes, dim)."""
@@ -308,12 +306,14 @@ class Model:
         return self.dof_map.from_nodes(a)
 
     def set_initial_velocity(self, v):
-        """Initial nodal velocities (length N, scikit-fem numbering); converted to
-        coefficients with :math:`A^{-1}`."""
+        """Initial nodal velocities (length N, scikit-fem numbering; or ``(dim,
+        nnodes)`` as ``u[basis.nodal_dofs]``, or ``(nnodes, dim)``), finite;
+        converted to coefficients with :math:`A^{-1}`."""
         self.vel = self.coefficients(self.dof_map.to_nodes(v, "set_initial_velocity"))
 
     def set_initial_displacement(self, u):
-        """Initial nodal displacements (length N); stress-free reference kept."""
+        """Initial nodal displacements (as :meth:`set_initial_velocity`);
+        stress-free reference kept."""
         self.d = self.coefficients(self.dof_map.to_nodes(u, "set_initial_displacement"))
 
     # -- forces and the stable step ------------------------------------------------
@@ -341,7 +341,8 @@ class Model:
 
     def run(self, t_end, dt=None, safety=0.9, record=None, record_every=1, output=None,
             output_every=None, progress=True, unsafe_dt=False, reestimate_every=500,
-            reestimate_strain=0.1, energy_tolerance=0.1, max_steps=None, dt_min=None):
+            reestimate_strain=0.1, energy_tolerance=0.1, max_steps=None, dt_min=None,
+            fold_check="error", fold_check_every=None):
         r"""Advance the model from its current time to ``t_end``; returns a :class:`Result`.
 
         Parameters
@@ -359,19 +360,30 @@ class Model:
             ``*.xdmf`` or ``*.pvd`` file written as the run goes; ``output_every``
             steps between frames (default: about 50 frames in the run).
         progress : bool
-            A tqdm progress bar with time, step and energy balance.
+            A tqdm progress bar (time, step, energy balance).
         energy_tolerance : float or None
             Stop with :class:`SimulationError` when the energy balance error
             exceeds it (once the energies are above round-off).
         max_steps : int, optional
             Stop with :class:`SimulationError` after this many steps.
+        fold_check : {"error", "warn", "off"}
+            What a folded map does: :class:`~.distortion.FoldCheck`.
+        fold_check_every : int, optional
+            Steps between fold checks (default 20).
 
         Raises
         ------
         InvertedElementError, StableStepCollapseError, SimulationError
             With ``.result``: everything recorded until the failure (output flushed).
+        InputValueError, InputTypeError
+            A bad argument (:data:`.inputs.RUN`), before anything runs.
+        IncompleteRunError
+            The last run stopped part-way (:func:`.state.run_guard`).
         """
+        record = check_run_arguments(self, locals())
         control = _driver.StepControl(dt, safety, unsafe_dt, reestimate_every,
                                       reestimate_strain, dt_min)
-        return _driver.run(self, t_end, control, record, record_every, output, output_every,
-                           progress, energy_tolerance, max_steps)
+        with run_guard(self.state, self.energy):
+            return _driver.run(self, t_end, control, record, record_every, output,
+                               output_every, progress, energy_tolerance, max_steps,
+                               fold_check=fold_check, fold_check_every=fold_check_every)

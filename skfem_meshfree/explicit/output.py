@@ -36,8 +36,10 @@ def _pad3(a):
 
 
 def _replace_text(path, write):
-    """``write(tmp)`` then rename ``tmp`` over ``path`` (atomic on POSIX)."""
-    tmp = path.with_name(path.name + ".tmp")
+    """``write(tmp)`` then rename ``tmp`` over ``path`` (atomic on POSIX; the
+    temporary name is the process's own, so two writers of one path never
+    rename each other's file)."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     write(tmp)
     os.replace(tmp, path)
 

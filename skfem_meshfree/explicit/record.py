@@ -64,6 +64,11 @@ class Result:
         ``method="constraint"``: the nodes that the step's correction holds on
         the tool, and the depth left after the previous step's correction
         (round-off).
+    distortion : dict of ndarray
+        The fold check's history, one entry per check
+        (:class:`~.distortion.FoldCheck`: ``"time"``, ``"step"``,
+        ``"min_ratio"``, ``"min_det_F"``, ``"folded_cells"``, ``"zone_min"``,
+        ``"uncertified"``); empty with ``fold_check="off"``.
     """
 
     time: np.ndarray
@@ -85,6 +90,7 @@ class Result:
     contact_penetration: dict = field(default_factory=dict)
     contact_penetration_history: dict = field(default_factory=dict)
     contact_nodes: dict = field(default_factory=dict)
+    distortion: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -182,7 +188,7 @@ class Recorder(Observer):
 
     def result(self, state, nodal, from_nodes, zone_forces, **extra):
         """The :class:`Result` of what was recorded; ``extra``: ``steps``,
-        ``stable_dt``, ``wall_time``, ``added_mass``, ``output``."""
+        ``stable_dt``, ``wall_time``, ``added_mass``, ``output``, ``distortion``."""
         s = self.series
         return Result(
             time=np.array(s.time),

@@ -13,7 +13,9 @@ import time as _time
 
 import numpy as np
 
+from .distortion import FoldCheck
 from .errors import SimulationError
+from .inputs import RUN
 from .integrator import CentralDifference
 from .kinematics import dof_array
 from .output import FrameWriter
@@ -68,11 +70,10 @@ class StepControl:
 
     def __init__(self, dt=None, safety=0.9, unsafe_dt=False, reestimate_every=500,
                  reestimate_strain=0.1, dt_min=None):
-        if not (0 < safety <= 1):
-            raise ValueError(f"safety={safety!r} must lie in (0, 1].")
-        if dt_min is not None and not (0.0 < float(dt_min) < 1.0):
-            raise ValueError(f"dt_min={dt_min!r}: give a fraction of the first stable step "
-                             "in (0, 1), e.g. 0.01, or None.")
+        args = dict(dt=dt, safety=safety, unsafe_dt=unsafe_dt, reestimate_every=reestimate_every,
+                    reestimate_strain=reestimate_strain, dt_min=dt_min)
+        for name, value in args.items():  # the declared checks (a direct caller's too)
+            RUN[name].check(name, value)
         self.dt, self.safety, self.unsafe_dt = dt, safety, unsafe_dt
         self.reestimate_every, self.reestimate_strain = reestimate_every, reestimate_strain
         self.dt_min = dt_min
@@ -173,10 +174,12 @@ def _observers(model, control, t_end, recorder, energy_tolerance, output, output
 
 
 def run(model, t_end, control, record=None, record_every=1, output=None, output_every=None,
-        progress=True, energy_tolerance=0.1, max_steps=None, observers=()):
+        progress=True, energy_tolerance=0.1, max_steps=None, observers=(), fold_check="error",
+        fold_check_every=None):
     """Advance ``model`` from its time to ``t_end`` under ``control``
     (:class:`StepControl`); the other arguments as :meth:`Model.run` takes
-    them, plus ``observers`` called after the built-in ones.  Returns the
+    them, plus ``observers`` called after the built-in ones (the fold check,
+    :class:`~.distortion.FoldCheck`, first of all).  Returns the
     :class:`~.record.Result`."""
     if not t_end > model.t:
         raise ValueError(f"t_end={t_end!r} must be later than the model's time {model.t}.")
@@ -184,8 +187,9 @@ def run(model, t_end, control, record=None, record_every=1, output=None, output_
     wall0 = _time.perf_counter()
     control.begin(model.t, t_end, model.stable_time_step())
     recorder = Recorder(record_every, probes, model.contacts, model.mass, model.energy)
-    observers = _observers(model, control, t_end, recorder, energy_tolerance, output,
-                           output_every, progress) + list(observers)
+    fold = FoldCheck(model.zone_forces, fold_check, fold_check_every)
+    observers = [fold] + _observers(model, control, t_end, recorder, energy_tolerance, output,
+                                    output_every, progress) + list(observers)
     model.stable_step.follower = control.follower
     state = model.state
     state.steps = 0
@@ -198,7 +202,8 @@ def run(model, t_end, control, record=None, record_every=1, output=None, output_
                                steps=state.steps, stable_dt=control.estimates,
                                wall_time=_time.perf_counter() - wall0,
                                added_mass=model.added_mass,
-                               output=None if output is None else str(output))
+                               output=None if output is None else str(output),
+                               distortion=fold.history if fold.zones else {})
     try:
         _loop(model, state, stepper, control, observers, t_end, max_steps)
     except BaseException as err:

@@ -2,13 +2,18 @@
 
 :class:`State` is everything the central difference carries from one step to
 the next (node-by-node arrays, ``(nnodes, dim)``); :class:`EnergyAccount`
-the three work integrals and the balance of :attr:`Result.energy`.
+the three work integrals and the balance of :attr:`Result.energy`;
+:func:`run_guard` keeps a run from starting on a state that a stopped run
+left between two instants.
 """
-from dataclasses import dataclass, field
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-__all__ = ["State", "EnergyAccount"]
+from ..errors import IncompleteRunError
+
+__all__ = ["State", "EnergyAccount", "run_guard"]
 
 
 def _empty():
@@ -43,6 +48,9 @@ class State:
         Steps taken by the current run.
     dt : float
         The step in use (at the last sample: :attr:`Result.dt`).
+    stopped : str or None
+        Why the state is not of one instant (a run stopped part-way through
+        a step), else ``None``: :func:`run_guard`.
     """
 
     t: float
@@ -58,6 +66,7 @@ class State:
     a_prescribed: np.ndarray = field(default_factory=_empty)
     steps: int = 0
     dt: float = 0.0
+    stopped: str | None = None
 
 
 @dataclass
@@ -86,3 +95,40 @@ class EnergyAccount:
         self.scale = scale = max(self.scale, kinetic, abs(ei), abs(we), abs(wc), e0)
         bal = abs(kinetic + ei - we - wc - e0) / scale if scale > 0 else 0.0
         return bal, scale
+
+
+@contextmanager
+def run_guard(state, energy):
+    """Around one run from ``state`` (with its ``energy`` account).
+
+    A run that stops with any exception (``KeyboardInterrupt``, a
+    :class:`~.errors.SimulationError`, an error in a user's function) after
+    its time advanced leaves the state between two instants: the time and
+    displacements of one, the velocities (brought up to date only where the
+    run samples) and history of others.  The state is then marked
+    (``state.stopped``) and the next run refuses it with
+    :class:`~skfem_meshfree.errors.IncompleteRunError`, saying why.  A run
+    that stops before its time advanced puts back the displacements,
+    velocities and energies it started from, so that one may run again (e.g.
+    with a smaller ``dt``).
+    """
+    if state.stopped:
+        raise IncompleteRunError(state.stopped)
+    t0, d0, v0, e0 = state.t, state.d.copy(), state.v.copy(), replace(energy)
+    try:
+        yield
+    except BaseException as err:
+        if state.t == t0:
+            state.d[...] = d0  # in place: the array others may hold
+            state.v = v0
+            for f in fields(energy):
+                setattr(energy, f.name, getattr(e0, f.name))
+        else:
+            why = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+            state.stopped = (
+                f"the last run stopped at t = {state.t:.6g} (step {state.steps}) with "
+                f"{why[:200]}, part-way through a step: the model's time and displacements "
+                "have advanced, its velocities and history are not of the same instant, so a "
+                "run from here would start wrong. Build the model again to run it further "
+                "(a SimulationError's .result holds what the stopped run recorded).")
+        raise

@@ -82,6 +82,9 @@ class ZoneForce:
         self._omega = None
         self._plan = None
         self._planned = False
+        #: The fold check's per-zone data by its key, made on a run's first use
+        #: and kept for the next runs (:mod:`.distortion`).
+        self.fold_data = {}
 
     @property
     def proxies(self):

@@ -30,20 +30,31 @@ def _square(n=3, **kw):
     return m, Model([skfem.Basis(m, Q1)], material=LinearElastic(1.0, 0.3), density=1.0, **kw)
 
 
-def test_contact_on_particles_is_refused():
+def test_contact_nodes_on_the_boundary_particles_included():
+    """Contact nodes must lie on the mesh boundary; particles there are taken
+    (through the nodal rows of A, tests/explicit/test_contact_particles.py)
+    unless a subclass overrides force() (it would add to f[nodes] directly)."""
     m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 7), np.linspace(0, 1, 7))
-    mf = MeshfreeBasis(m, Q1, support=2.0)
+    mf = MeshfreeBasis(m, Q1, support=2.0, boundary=lambda x: x[1] == 0.0)
     md = Model([mf], material=LinearElastic(1.0, 0.3), density=1.0)
-    with pytest.raises(ValueError, match="particle of a meshfree zone"):
-        md.add_contact(RigidPlane([0, 0], [0, 1]), mf.particles[:3])
-    fe = skfem.Basis(m, Q1)
-    md_fe = Model([fe], material=LinearElastic(1.0, 0.3), density=1.0)
-    inner = np.setdiff1d(np.arange(m.nvertices), m.boundary_nodes())[:1]
+    inner = np.setdiff1d(mf.particles, m.boundary_nodes())[:3]
     with pytest.raises(ValueError, match="not on the boundary"):
-        md_fe.add_contact(RigidPlane([0, 0], [0, 1]), inner)
-    md.add_contact(RigidPlane([0, 0], [0, 1]), mf.fe_nodes)  # boundary nodes: FE-type
+        md.add_contact(RigidPlane([0, 0], [0, 1]), inner)
+    top = np.flatnonzero(m.p[1] == 1.0)
+    assert md.particle_mask[top].any()
+    ct = md.add_contact(RigidPlane([0, 1], [0, -1]), top, name="top")
+    assert ct.nodal_rows is not None and ct.nodal_rows.shape[0] == len(top)
+    bottom = md.add_contact(RigidPlane([0, 0], [0, 1]), mf.selected_nodes, name="bottom")
+    assert bottom.nodal_rows is None  # FE-type nodes only: identity rows, not formed
+
+    class OwnForce(PenaltyContact):
+        def force(self, d, t, dt, f):
+            f[self.nodes] += 1.0
+    with pytest.raises(ValueError, match="overrides force"):
+        OwnForce(ContactView.of(md), RigidPlane([0, 1], [0, -1]), top, 0.0, None, "c")
+    OwnForce(ContactView.of(md), RigidPlane([0, 0], [0, 1]), mf.selected_nodes, 0.0, None, "c")
     with pytest.raises(ValueError, match="exists already"):
-        md.add_contact(RigidPlane([0, 0], [0, 1]), mf.fe_nodes)
+        md.add_contact(RigidPlane([0, 0], [0, 1]), mf.fe_nodes, name="top")
 
 
 @pytest.mark.parametrize("bad, match", [

@@ -17,7 +17,7 @@ def test_result_keeps_its_fields():
         "time", "energy", "displacement", "force", "u", "v", "plastic_strain", "von_mises",
         "steps", "dt", "stable_dt", "wall_time", "added_mass", "output", "contact_force",
         "tool_position", "contact_penetration", "contact_penetration_history",
-        "contact_nodes"]
+        "contact_nodes", "distortion"]
 
 
 def _model():

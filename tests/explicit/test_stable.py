@@ -10,6 +10,7 @@ from skfem.models.poisson import laplace
 
 from skfem_meshfree import MeshfreeBasis
 from skfem_meshfree.explicit import (
+    InvertedElementError,
     J2Plasticity,
     LinearElastic,
     Model,
@@ -171,8 +172,9 @@ def test_frequency_proxy_under_homogeneous_deformation(mat):
 def test_stable_step_collapse_stops_the_run():
     """dt_min (LS-DYNA's DTMIN): a spike pressed slowly into a Neo-Hookean block
     crushes the cells at its tip; the predicted step falls to 0.34 of the first
-    by t = 20.  With dt_min=0.5 the run stops where it first falls below half,
-    names a cell at the spike, and keeps what it recorded."""
+    by t = 20 (with the fold check off: the cells at the tip fold at t = 18.08,
+    which stops a default run).  With dt_min=0.5 the run stops where it first
+    falls below half, names a cell at the spike, and keeps what it recorded."""
     m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
     b = skfem.Basis(m, vec("quad"), intorder=3)
     node = np.argmin((m.p[0] - 0.5) ** 2 + (m.p[1] - 1.0) ** 2)
@@ -184,8 +186,11 @@ def test_stable_step_collapse_stops_the_run():
         md.fix(spike, velocity=-0.02)
         return md
 
-    free = model().run(20.0, progress=False)
+    free = model().run(20.0, progress=False, fold_check="off")
     assert free.stable_dt[-1][2] < 0.4 * free.stable_dt[0][2]
+    with pytest.raises(InvertedElementError) as fold:
+        model().run(20.0, progress=False, fold_check_every=1)
+    assert 18.0 < fold.value.time < 18.1 and node in m.t[:, fold.value.cell]
     with pytest.raises(StableStepCollapseError) as err:
         model().run(20.0, progress=False, record={"spike": spike}, dt_min=0.5)
     e = err.value

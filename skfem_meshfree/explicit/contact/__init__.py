@@ -4,9 +4,13 @@ nodes (``"penalty"``), the penalty pressure integrated over the contact facets
 
 A tool (:mod:`.tools`) is a rigid surface translating with ``velocity(t)``;
 its ``gap(x)`` gives the signed distance (negative: penetration) and the unit
-normals out of the tool.  Contact acts on FE-type nodes only, whose
-coefficients are nodal values (with ``boundary="fe"`` every meshfree-zone
-boundary node is one).  A method (:class:`ContactMethod`) is built from a
+normals out of the tool.  Contact acts on boundary nodes at their nodal
+positions: at FE-type nodes (with ``boundary="fe"`` every meshfree-zone
+boundary node is one) the coefficients are the nodal values; at particles
+(``boundary="interface"`` or a node selection) the values are
+:math:`\hat u_c = A_c d` and the forces act on the coefficients as
+:math:`A_c^T f_c`, the transformation method (:mod:`.base`).  A method
+(:class:`ContactMethod`) is built from a
 read-only :class:`ContactView` of the model and gets plain arrays per call:
 ``force(d, t, dt, f)`` once per step, ``correct(...)`` for the kinematic one,
 ``stiffness_times(d, v)`` and ``estimated(d)`` for the stable step.  Its

@@ -1,12 +1,24 @@
-"""What every contact method shares: the read-only :class:`ContactView` of the
+r"""What every contact method shares: the read-only :class:`ContactView` of the
 model, the :class:`ContactMethod` interface and its validation, the nodes'
-sizes and contact areas, the penetration gauge and the Coulomb return map."""
+sizes and contact areas, the penetration gauge, the Coulomb return map and the
+transformation method for particles.
+
+A contact node may be a particle of a meshfree zone (its coefficient is not a
+nodal value): a method sees the nodal positions :math:`X_c + \hat u_c`,
+:math:`\hat u_c = A_c d` with :math:`A_c` the rows of eq. (13) at the contact
+nodes, and its nodal forces :math:`f_c` act on the coefficients as
+:math:`A_c^T f_c` (:meth:`ContactMethod.nodal`, :meth:`ContactMethod.spread`).
+Their work on the coefficients' increments is :math:`f_c \cdot \Delta\hat u_c`,
+so the energy account books it as it stands.  Where every contact node is
+FE-type the rows are identity rows and neither is formed (the plain gather
+and scatter, as before)."""
 import functools
 import time as _time
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 __all__ = ["ContactView", "ContactMethod", "node_size_and_area", "own_facets",
            "penalty_factor", "stick_slip", "timed"]
@@ -26,7 +38,9 @@ class ContactView:
     (nelements,) float (each cell's volume, the sum of its integration
     weights over the model's point tables) are read-only copies;
     ``wave_modulus`` is the largest :math:`\\lambda + 2\\mu` of the model's
-    materials; ``bases`` the model's bases."""
+    materials; ``bases`` the model's bases; ``nodal_matrix`` the scalar
+    :math:`A` of eq. (13), (nnodes, nnodes) sparse (``None``: the identity,
+    no particles), whose rows at particle contact nodes the methods read."""
 
     mesh: object
     dim: int
@@ -37,6 +51,7 @@ class ContactView:
     wave_modulus: float
     bases: tuple
     cell_volume: np.ndarray
+    nodal_matrix: object = None
 
     @classmethod
     def of(cls, model):
@@ -50,7 +65,7 @@ class ContactView:
                    is_particle=_read_only(model.particle_mask, bool),
                    active=_read_only(model.active, bool), mass_kind=model.mass_kind,
                    wave_modulus=max(m.wave_modulus(model.dim) for m in model.materials),
-                   bases=tuple(model.bases), cell_volume=vol)
+                   bases=tuple(model.bases), cell_volume=vol, nodal_matrix=model.A)
 
 
 def stick_slip(ft, n, lim):
@@ -143,14 +158,22 @@ def _check_nodes(view, tool, nodes, mu, friction):
         raise ValueError("add_contact: no nodes given.")
     if nodes.min() < 0 or nodes.max() >= view.nnodes:
         raise ValueError(f"add_contact: node indices must lie in [0, {view.nnodes}).")
-    part = view.is_particle[nodes]
-    if part.any():
-        raise ValueError(
-            f"add_contact: node {nodes[part][0]} is a particle of a meshfree zone "
-            "(its coefficient is not a nodal value); contact acts on FE-type nodes "
-            "only. With boundary='fe' every zone-boundary node is FE-type.")
     if not view.active[nodes].all():
         raise ValueError("add_contact: some nodes belong to no basis of the model.")
+
+
+def nodal_rows(view, nodes):
+    """The rows of the view's :math:`A` at ``nodes`` over the columns they
+    touch, ``(rows (len(nodes), ncols) csr, columns)``; ``(None, None)`` when
+    no node is a particle (identity rows)."""
+    if not view.is_particle[nodes].any():
+        return None, None
+    if view.nodal_matrix is None:
+        raise ValueError("add_contact: the contact nodes include particles, but the "
+                         "ContactView has no nodal_matrix (use ContactView.of(model)).")
+    rows = csr_matrix(view.nodal_matrix)[nodes]
+    columns = np.unique(rows.indices)
+    return rows[:, columns].tocsr(), columns
 
 
 def timed(method):
@@ -165,11 +188,17 @@ def timed(method):
 
 
 class ContactMethod:
-    """Contact of one rigid ``tool`` with the FE-type mesh ``nodes`` (the
-    package doc), Coulomb coefficient ``friction``.
+    """Contact of one rigid ``tool`` with the mesh ``nodes`` (the package
+    doc), Coulomb coefficient ``friction``.
 
-    Per call it gets plain arrays: d (nnodes, dim) the nodal displacements,
-    f (nnodes, dim) the contact forces it adds to.  Recorded, per step:
+    Per call it gets plain arrays: d (nnodes, dim) the coefficients (at
+    FE-type nodes the nodal displacements), f (nnodes, dim) the forces on
+    coefficients it adds to.  A method implements :meth:`_force` on the
+    contact nodes' positions; the public :meth:`force` gathers them through
+    :meth:`nodal` and spreads the nodal forces through :meth:`spread`.
+    ``nodal_rows`` (len(nodes), len(nodal_columns)) csr are the rows
+    :math:`A_c` of eq. (13) at the nodes over the columns ``nodal_columns``
+    they touch, ``None`` (both) when every node is FE-type.  Recorded, per step:
     ``force_on_tool`` (dim,), ``penetration`` (largest over h),
     ``touching`` (nodes in contact), ``max_penetration`` (over the run),
     ``seconds`` (wall time spent).  ``k`` (len(nodes),) are its springs
@@ -186,6 +215,9 @@ class ContactMethod:
         self.nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
         self.mu = float(friction)
         _check_nodes(view, tool, self.nodes, self.mu, friction)
+        self.nodal_rows, self.nodal_columns = nodal_rows(view, self.nodes)
+        if self.nodal_rows is not None:
+            self._check_particles(view)
         self.h, self.area = node_size_and_area(view, self.nodes)
         self.beta, self.k = self._setup(view, penalty, facet_points)
         self.k_estimated = self.k.copy()  # the springs the last stable-step estimate saw
@@ -203,36 +235,90 @@ class ContactMethod:
             raise ValueError(f"add_contact: facet_points is for method='segment', not "
                              f"{self.method!r}.")
 
+    def _check_particles(self, view):
+        """Refuse particle nodes where the method cannot take them: a subclass
+        with its own :meth:`force` adds to ``f[nodes]`` directly."""
+        if type(self).force is not ContactMethod.force:
+            bad = self.nodes[view.is_particle[self.nodes]][0]
+            raise ValueError(
+                f"add_contact: node {bad} is a particle of a meshfree zone (its "
+                f"coefficient is not a nodal value) and {type(self).__name__} overrides "
+                "force(); implement _force(x, t, dt) instead, which force() feeds with "
+                "the nodal positions, or give FE-type nodes only.")
+
     def _setup(self, view, penalty, facet_points):
         """The method's own set-up; returns beta and the springs k."""
         raise NotImplementedError
 
-    def _positions(self, d):
-        """The nodes' current positions (nodes, dim) for displacements d."""
-        return self.mesh.p[:, self.nodes].T + d[self.nodes]
+    @property
+    def nodal_rows(self):
+        """The rows :math:`A_c` at the nodes (csr) or ``None`` (class doc)."""
+        return self._rows
 
+    @nodal_rows.setter
+    def nodal_rows(self, rows):
+        self._rows = rows
+        self._rows_t = None if rows is None else rows.T.tocsr()  # for spread
+
+    def nodal(self, d):
+        r"""Nodal values :math:`\hat u_c = A_c d` (nodes, dim) at the contact
+        nodes of coefficients d (nnodes, dim): ``d[nodes]`` where all are FE-type."""
+        if self.nodal_rows is None:
+            return d[self.nodes]
+        return self.nodal_rows @ d[self.nodal_columns]
+
+    def spread(self, fc, f):
+        r"""Add nodal forces fc (nodes, dim) at the contact nodes to the forces
+        on coefficients f (nnodes, dim): :math:`f \mathrel{+}= A_c^T f_c`."""
+        if self.nodal_rows is None:
+            f[self.nodes] += fc
+        else:
+            f[self.nodal_columns] += self._rows_t @ fc
+
+    def _positions(self, d):
+        """The nodes' current positions (nodes, dim) for coefficients d."""
+        return self.mesh.p[:, self.nodes].T + self.nodal(d)
+
+    @timed
     def force(self, d, t, dt, f):
-        """Contact forces at time t for displacements d into f (nnodes, dim);
-        moves the tool to t and updates the friction state (once per step)."""
+        """Contact forces at time t for coefficients d into f (nnodes, dim):
+        moves the tool to t, gives the nodes' positions at their nodal values
+        to :meth:`_force` and spreads its forces; updates the friction state
+        (once per step)."""
+        self.tool.advance(t)
+        x = self._positions(d)
+        self._x_last = x
+        fc = self._force(x, t, dt)
+        if fc is not None:
+            self.spread(fc, f)
+
+    def _force(self, x, t, dt):
+        """The method's nodal forces (nodes, dim; ``None``: none) at node
+        positions x (nodes, dim), the tool at t; sets ``force_on_tool`` and
+        the gauges."""
         raise NotImplementedError
 
     def correct(self, d, t, v_half, a, dt_mid, dt, f, inv_mass):
         """Kinematic correction of the step (kinematic methods only)."""
 
     def springs(self, d):
-        """The springs (nodes,) at displacements d (pure)."""
+        """The springs (nodes,) at coefficients d (pure)."""
         return self.k
 
     def stiffness_times(self, d, v):
-        """The springs at d times v (nnodes, dim), isotropic: an upper bound
-        of the contact stiffness, for the stable step (pure)."""
+        r"""The springs k at d times v (nnodes, dim), isotropic, through the
+        nodal rows: :math:`A_c^T (k \odot A_c v)`, an upper bound of the
+        contact stiffness, for the stable step (pure)."""
         if not isinstance(d, np.ndarray):  # deprecated form (model, v)
             _deprecated("stiffness_times(model, v)", "stiffness_times(d, v) and estimated(d)")
             out = self.stiffness_times(d.d, v)
             self.estimated(d.d)
             return out
         out = np.zeros_like(v)
-        out[self.nodes] = self.springs(d)[:, None] * v[self.nodes]
+        if self.nodal_rows is None:
+            out[self.nodes] = self.springs(d)[:, None] * v[self.nodes]
+        else:
+            self.spread(self.springs(d)[:, None] * self.nodal(v), out)
         return out
 
     def estimated(self, d):
@@ -250,11 +336,14 @@ class ContactMethod:
         return self.needs_reestimate(tol)
 
     def contact_points(self, d=None):
-        """Current positions (npts, dim) of the points at which the contact
-        acts for the nodal displacements d (nnodes, dim; default those of
-        the last :meth:`force` call, the reference before the first)."""
+        r"""Current positions (npts, dim) of the points at which the contact
+        acts for the nodal displacements d (nnodes, dim): nodal values
+        :math:`\hat u`, as the output frames hold them (``model.nodal(d)``
+        of coefficients; the same at FE-type nodes); default those of the
+        last :meth:`force` call, the reference before the first."""
         if d is not None:
-            x = self._positions(np.asarray(d, dtype=np.float64))
+            d = np.asarray(d, dtype=np.float64)
+            x = self.mesh.p[:, self.nodes].T + d[self.nodes]
         elif self._x_last is None:
             x = self.mesh.p[:, self.nodes].T.copy()
         else:
@@ -272,17 +361,14 @@ class ContactMethod:
         self.penetration = float((pen / self.h).max()) if self.touching else 0.0
         self.max_penetration = max(self.max_penetration, self.penetration)
 
-    def _nodal_gap(self, d, t):
-        """Move the tool to t; the nodes' positions, gap, normals, penetration
-        and contact mask at d, gauged."""
-        self.tool.advance(t)
-        x = self._positions(d)
-        self._x_last = x
+    def _nodal_gap(self, x):
+        """The gap, normals, penetration and contact mask of the nodes at
+        positions x, gauged."""
         g, n = self.tool.gap(x)
         pen = np.maximum(-g, 0.0)
         on = pen > 0
         self._gauge(pen, on)
-        return x, n, pen, on
+        return n, pen, on
 
     # deprecated call forms of the old Contact class (model as first argument),
     # kept for one release

@@ -9,7 +9,7 @@ step), kept if :math:`|f_t^{tr}| \le \mu |f_n|` (stick), else scaled back to
 """
 import numpy as np
 
-from .base import ContactMethod, penalty_factor, stick_slip, timed
+from .base import ContactMethod, penalty_factor, stick_slip
 
 __all__ = ["PenaltyContact"]
 
@@ -30,11 +30,10 @@ class PenaltyContact(ContactMethod):
         beta = penalty_factor(penalty)
         return beta, beta * view.wave_modulus * self.area / self.h
 
-    @timed
-    def force(self, d, t, dt, f):
-        """Contact forces at time t for displacements d into f (nnodes, dim);
-        moves the tool to t and updates the friction state (once per step)."""
-        x, n, pen, on = self._nodal_gap(d, t)
+    def _force(self, x, t, dt):
+        """The springs' forces (nodes, dim) at node positions x, the tool at
+        t; updates the friction state (once per step)."""
+        n, pen, on = self._nodal_gap(x)
         fn = (self.k * pen)[:, None] * n
         if self.x_prev is None:  # no slip before the first call
             self.x_prev = x.copy()
@@ -49,5 +48,5 @@ class PenaltyContact(ContactMethod):
         else:
             ft = 0.0
         fc = fn + ft
-        f[self.nodes] += fc
         self.force_on_tool = -fc.sum(axis=0)
+        return fc

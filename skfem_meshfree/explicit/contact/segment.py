@@ -9,14 +9,17 @@ area (:math:`h_f` the mean size of the facet's nodes):
 :math:`L_f` the facet's current length, :math:`N_a` its linear functions,
 :math:`t_q` the friction traction (trial :math:`t_q - k_p \Delta u_{t,q}`,
 capped at :math:`\mu p_q`).  The stable step counts each node's row sum
-:math:`\sum_f k_p L_f / 2`.  See docs/design.md for the design.
+:math:`\sum_f k_p L_f / 2`.  On particles the facets join the nodal
+positions :math:`X_c + A_c d` (the transformation method, :mod:`.base`):
+straight between the nodes, where the meshfree field itself is not.  See
+docs/design.md for the design.
 """
 import logging
 
 import numba
 import numpy as np
 
-from .base import ContactMethod, own_facets, penalty_factor, timed
+from .base import ContactMethod, own_facets, penalty_factor
 from .tools import checked_gap
 
 logger = logging.getLogger(__name__)
@@ -83,7 +86,7 @@ class SegmentContact(ContactMethod):
         self._points_prev = None  # the Gauss points' positions at the last step
 
     def springs(self, d):
-        """Each node's row sum of the facet stiffness at displacements d."""
+        """Each node's row sum of the facet stiffness at coefficients d."""
         k = np.zeros(len(self.nodes))
         _facet_row_sums(self._positions(d), self.facet_nodes, self.facet_penalty, k)
         return k
@@ -97,15 +100,11 @@ class SegmentContact(ContactMethod):
     def _points(self, x):
         return _facet_points(x, self.facet_nodes, self.facet_functions)
 
-    @timed
-    def force(self, d, t, dt, f):
+    def _force(self, x, t, dt):
         r"""The penalty pressure :math:`p = k_p \max(-g, 0)` and the friction
         traction (stick/slip per Gauss point) integrated over each contact
-        facet at time t for displacements d into f (nnodes, dim); moves the
-        tool to t and updates the tractions (once per step)."""
-        self.tool.advance(t)
-        x = self._positions(d)
-        self._x_last = x
+        facet, as nodal forces (nodes, dim) at node positions x, the tool at
+        t; updates the tractions (once per step)."""
         xq = self._points(x)
         g, n = checked_gap(self.tool, xq)
         if self._points_prev is None:  # no slip before the first call
@@ -122,7 +121,6 @@ class SegmentContact(ContactMethod):
         self.k = k
         self._points_prev = xq
         self.tool_prev = self.tool.offset.copy()
-        f[self.nodes] += fc
         self.force_on_tool = -fc.sum(axis=0)
         # the gauge: the Gauss points' penetration over their facet's size and
         # the nodes', the nodes of facets that carry pressure
@@ -130,6 +128,7 @@ class SegmentContact(ContactMethod):
         self.touching = int(touched.sum())
         self.penetration = float(max(pq, (np.maximum(-gn, 0.0) / self.h).max()))
         self.max_penetration = max(self.max_penetration, self.penetration)
+        return fc
 
 
 def _warn_order(view, mesh, bf):

@@ -6,22 +6,22 @@ normals n (npts, dim) pointing out of the tool.
 """
 import numpy as np
 
+from ...errors import InputValueError
+from ..inputs import Range, TimeFunction, real_array, show
+
 __all__ = ["RigidTool", "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder",
            "RigidPolyline", "checked_gap"]
 
 
 def _vector(v, dim, name):
-    v = np.asarray(v, dtype=np.float64).ravel()
-    if v.shape != (dim,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be a finite vector of length {dim}, got {v!r}.")
-    return v
+    a = real_array(name, v).ravel()
+    if a.shape != (dim,) or not np.all(np.isfinite(a)):
+        raise InputValueError(f"{name}={show(v)}: give a finite vector of length {dim}.")
+    return a
 
 
 def _radius(radius):
-    r = float(radius)
-    if not (np.isfinite(r) and r > 0):
-        raise ValueError(f"radius={radius!r} must be positive.")
-    return r
+    return Range("the tool's radius", gt=0.0).check("radius", radius)
 
 
 def _radial_gap(r, radius):
@@ -41,6 +41,11 @@ class RigidTool:
 
             def velocity(t, v=v):  # a constant velocity
                 return v
+        elif velocity is not None:  # checked at every call: a finite vector of length dim
+            velocity = TimeFunction(f"{type(self).__name__}: velocity", velocity,
+                                    ((self.dim,),), f"a vector of {self.dim} numbers (the "
+                                    "tool's velocity at t; a scalar is not broadcast)")
+            velocity.validate(0.0)
         self.velocity = velocity
         self._t = 0.0
         self.offset = np.zeros(self.dim)
@@ -67,12 +72,12 @@ class RigidPlane(RigidTool):
     pointing toward the body."""
 
     def __init__(self, point, normal, velocity=None):
-        point = np.asarray(point, dtype=np.float64).ravel()
+        point = real_array("point", point).ravel()
         self.dim = len(point)
         self.reference = _vector(point, self.dim, "point")
         n = _vector(normal, self.dim, "normal")
         if not np.linalg.norm(n) > 0:
-            raise ValueError("normal must be nonzero.")
+            raise InputValueError("normal=[0, ...]: the plane's normal must be nonzero.")
         self.normal = n / np.linalg.norm(n)
         super().__init__(velocity)
 
@@ -83,10 +88,10 @@ class RigidPlane(RigidTool):
 
 class _Round(RigidTool):
     def __init__(self, center, radius, velocity=None, dim=None):
-        center = np.asarray(center, dtype=np.float64).ravel()
+        center = real_array("center", center).ravel()
         self.dim = len(center)
         if dim is not None and self.dim != dim:
-            raise ValueError(f"{type(self).__name__} is a {dim}D tool: center needs "
+            raise InputValueError(f"{type(self).__name__} is a {dim}D tool: center needs "
                              f"{dim} coordinates, got {self.dim}.")
         self.reference = _vector(center, self.dim, "center")
         self.radius = _radius(radius)
@@ -138,17 +143,15 @@ class RigidPolyline(RigidTool):
     """
 
     def __init__(self, points, fillet=0.0, velocity=None):
-        P = np.asarray(points, dtype=np.float64)
+        P = real_array("points", points)
         if P.ndim != 2 or P.shape[1] != 2 or len(P) < 2 or not np.all(np.isfinite(P)):
-            raise ValueError("points must be a finite (npts >= 2, 2) array.")
+            raise InputValueError(f"points={show(points)}: give a finite (npts >= 2, 2) array.")
         self.dim = 2
-        self.fillet = float(fillet)
-        if not (np.isfinite(self.fillet) and self.fillet >= 0):
-            raise ValueError(f"fillet={fillet!r} must be >= 0.")
+        self.fillet = Range("the corners' radius", ge=0.0).check("fillet", fillet)
         seg = np.diff(P, axis=0)
         L = np.linalg.norm(seg, axis=1)
         if not np.all(L > 0):
-            raise ValueError("points must not repeat.")
+            raise InputValueError("points: two consecutive points repeat; give each corner once.")
         t = seg / L[:, None]
         nout = np.c_[t[:, 1], -t[:, 0]]  # right normal: out of the tool
         # offset every segment into the tool by the fillet, corners by intersection

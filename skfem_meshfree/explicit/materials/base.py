@@ -2,15 +2,15 @@ r"""The material base class, law ids, the history layout and the parameter
 declarations.
 
 A material holds its parameters, each declared with its valid range
-(:class:`Range`, :meth:`Material.checked`), and names its law: ``law_id``, a
+(:class:`~skfem_meshfree.explicit.inputs.Range`, :meth:`Material.checked`;
+the explicit API's one set of declared checks), and names its law: ``law_id``, a
 row of the switch table (:data:`.dispatch.LAWS`), or, for a law defined
 outside the package, a numba-jitted point update ``stress`` (see
 :class:`Material`).  The kernels pass the law :meth:`Material.params`.
 """
-import math
-import numbers
-
 import numpy as np
+
+from ..inputs import Range
 
 #: Law ids of the built-in switch kernels (:mod:`.dispatch`).  -1: no law.
 NO_LAW, LINEAR, SVK, NEOHOOKE, J2 = -1, 0, 1, 2, 3
@@ -20,46 +20,6 @@ NHIST = 7
 
 #: 3 x 3 scratch matrices a stress update needs.
 NSCRATCH = 6
-
-
-class Range:
-    """The valid values of one real parameter: finite, ``> gt``, ``>= ge``,
-    ``< lt`` (each bound optional), with the parameter's ``meaning`` and an
-    optional ``note`` for the error message."""
-
-    def __init__(self, meaning, gt=None, ge=None, lt=None, note=""):
-        self.meaning, self.gt, self.ge, self.lt, self.note = meaning, gt, ge, lt, note
-
-    def holds(self, v):
-        """Whether the float ``v`` is a valid value."""
-        return (math.isfinite(v) and (self.gt is None or v > self.gt)
-                and (self.ge is None or v >= self.ge) and (self.lt is None or v < self.lt))
-
-    def describe(self):
-        """The valid values in words: "a positive number", "in (-1, 0.5)", ...."""
-        if self.gt == 0 and self.lt is None:
-            return "a positive number"
-        if self.gt is not None and self.lt is not None:
-            return f"in ({self.gt:g}, {self.lt:g})"
-        if self.ge is not None:
-            return f"a number >= {self.ge:g}"
-        if self.gt is not None:
-            return f"a number > {self.gt:g}"
-        return f"a number < {self.lt:g}" if self.lt is not None else "a finite number"
-
-    def check(self, name, value):
-        """``value`` as a float; ``TypeError`` unless it is a real number (not a
-        string, ``None``, a bool or an array), ``ValueError`` outside the range.
-        Both messages name the argument, its value and what would work."""
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise TypeError(f"{name}={value!r}: {self.meaning} must be a real number "
-                            f"({self.describe()}), not {type(value).__name__}.")
-        v = float(value)
-        if not self.holds(v):
-            note = f" ({self.note})" if self.note else ""
-            raise ValueError(f"{name}={value!r}: {self.meaning} must be "
-                             f"{self.describe()}{note}.")
-        return v
 
 
 class Material:
