@@ -5,13 +5,20 @@ scikit-fem (which compiles nothing).
 - ``static``: a coupled Q1 / meshfree Poisson model on 20 x 20 quads (basis, ``asm``,
   ``solve``), against the FE-only model on the same mesh;
 - ``explicit2d``: a coupled 2D J2 block, 5 explicit steps;
-- ``explicit3d``: a coupled 3D J2 block (hexahedra), 5 explicit steps.
+- ``explicit3d``: a coupled 3D J2 block (hexahedra), 5 explicit steps;
+- ``quickstart``: ``examples/quickstart.py`` as a user runs it (output to a temporary
+  folder);
+- ``warmup``: ``python -m skfem_meshfree warmup`` (what it costs on an empty cache).
 
 Cold runs point ``NUMBA_CACHE_DIR`` at an empty folder; warm runs reuse it.  CPU time
 is the child's user + system time (what compiling costs whatever the machine's load),
 wall time its elapsed time.
 
     python benchmarks/bench_compile.py [--out benchmarks/results/compile.json] [--repeat 1]
+        [--only quickstart explicit2d ...] [--after-warmup]
+
+``--after-warmup`` runs ``python -m skfem_meshfree warmup`` on each fresh cache first,
+then the workload twice: its "cold" figures are then those of a first run after warmup.
 """
 import argparse
 import json
@@ -47,6 +54,15 @@ d = skfem.solve(*skfem.condense(K, f, D=b.get_dofs()))
 """,
     "explicit2d": None,
     "explicit3d": None,
+    "quickstart": """
+import runpy, sys, tempfile
+sys.argv = ["quickstart.py", "--out", tempfile.mkdtemp()]
+runpy.run_path("examples/quickstart.py", run_name="__main__")
+""",
+    "warmup": """
+from skfem_meshfree.__main__ import main
+main(["warmup", "--quiet"])
+""",
 }
 
 # a coupled J2 block (FE for x >= 0.5), fixed at x = 1, struck at x = 0: 5 steps
@@ -78,7 +94,8 @@ def child(code, cache, root):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(root))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=root)
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=root,
+                   stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -91,22 +108,36 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=1, help="cold/warm pairs per workload")
     ap.add_argument("--root", default=str(Path(__file__).resolve().parents[1]),
                     help="checkout to import skfem_meshfree from")
-    ap.add_argument("--only", nargs="*", default=list(WORK))
+    ap.add_argument("--only", nargs="*", default=[w for w in WORK if w != "warmup"],
+                    choices=list(WORK))
+    ap.add_argument("--after-warmup", action="store_true",
+                    help="run the warmup command on each fresh cache first")
     args = ap.parse_args(argv)
     rows = []
     for name in args.only:
         for rep in range(args.repeat):
             with tempfile.TemporaryDirectory() as cache:
+                if args.after_warmup:
+                    child(WORK["warmup"], cache, args.root)
                 cold = child(WORK[name], cache, args.root)
                 warm = child(WORK[name], cache, args.root)
-            row = {"workload": name, "repeat": rep, "cold cpu s": cold[0], "cold wall s": cold[1],
+            row = {"workload": name, "repeat": rep, "after warmup": args.after_warmup,
+                   "cold cpu s": cold[0], "cold wall s": cold[1],
                    "warm cpu s": warm[0], "warm wall s": warm[1]}
             rows.append(row)
             print(f"{name:11s} cold {cold[0]:7.1f} s CPU {cold[1]:7.1f} s wall | "
                   f"warm {warm[0]:6.1f} s CPU {warm[1]:6.1f} s wall", flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"root": args.root, "rows": rows}, indent=1))
+    try:
+        code = subprocess.run(["git", "-C", args.root, "describe", "--always", "--dirty"],
+                              capture_output=True, text=True).stdout.strip()
+    except OSError:
+        code = ""
+    out.write_text(json.dumps({"command": "python benchmarks/bench_compile.py "
+                               + " ".join(argv if argv is not None else sys.argv[1:]),
+                               "root": args.root, "code": code, "machine": "2-core VM",
+                               "cpus": os.cpu_count(), "rows": rows}, indent=1))
     return rows
 
 

@@ -19,7 +19,10 @@ context manager) sends meshfree bases to scikit-fem's generic path;
 Every error the package raises on purpose derives from :class:`MeshfreeError`,
 every warning from :class:`MeshfreeWarning`.
 """
-from . import _skfem_hooks  # noqa: F401  (replaces five scikit-fem methods: see above)
+from . import (  # noqa: F401  (in this order)
+    _cache,  # first: makes sure numba can cache the kernels (skfem_meshfree._cache)
+    _skfem_hooks,  # replaces five scikit-fem methods: see above
+)
 from .assembly import set_fast_assembly
 from .basis import MeshfreeBasis
 from .constraints import condense_nodal

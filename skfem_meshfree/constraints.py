@@ -40,8 +40,16 @@ def _concat(parts):
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
-def condense_nodal(A, b, basis, D, x=None):
+def condense_nodal(A, b, *args, basis=None, D=None, x=None, I=None):
     """Impose nodal values ``x[D]`` on the DOFs ``D`` of a (coupled) system.
+
+    Two calling forms, the same result:
+
+    - ``condense_nodal(A, b, basis, D, x=None)``;
+    - the argument order of :func:`skfem.condense`, with the basis as a
+      keyword: ``condense_nodal(A, b, x=None, I=None, D=None, *, basis)``,
+      e.g. ``condense_nodal(A, b, x=g, D=dofs, basis=mf)`` or with the
+      DOFs to keep, ``I=...`` (then ``D`` is every other DOF).
 
     Parameters
     ----------
@@ -56,6 +64,9 @@ def condense_nodal(A, b, basis, D, x=None):
         coefficient), so FE and FE-node DOFs may be in ``D`` too.
     D : array_like or skfem DofsView
         DOFs whose nodal values are prescribed.
+    I : array_like or skfem DofsView, optional
+        Instead of ``D``, the DOFs that are not prescribed (keyword, or the
+        fourth positional argument in :func:`skfem.condense`'s order).
     x : ndarray, optional
         Full-length vector; ``x[D]`` are the prescribed nodal values (zero if
         omitted).
@@ -79,7 +90,11 @@ def condense_nodal(A, b, basis, D, x=None):
     >>> d = skfem.solve(*condense_nodal(K, np.zeros(mf.N), mf, [0, 10], x=g))
     >>> bool(np.allclose(mf.nodal_values(d), m.p[0]))
     True
+    >>> e = skfem.solve(*condense_nodal(K, np.zeros(mf.N), g, D=[0, 10], basis=mf))
+    >>> bool(np.array_equal(d, e))                # skfem.condense's order
+    True
     """
+    basis, D, x = _condense_arguments(args, basis, D, x, I, A.shape[0])
     N = A.shape[0]
     D = _checked_dofs(D, N)
     x = np.zeros(N) if x is None else np.asarray(x, dtype=np.float64)
@@ -102,6 +117,35 @@ def condense_nodal(A, b, basis, D, x=None):
         return S @ z + d0
 
     return Ar, br, np.zeros(N), (np.arange(N), expand)
+
+
+def _condense_arguments(args, basis, D, x, I, N):
+    """``(basis, D, x)`` of either calling form of :func:`condense_nodal`:
+    ``(basis, D, x)`` after ``A, b`` or, like :func:`skfem.condense`,
+    ``(x, I, D)`` with ``basis=`` a keyword."""
+    given = {"basis": basis, "D": D, "x": x, "I": I}
+    if args and hasattr(args[0], "nodal_matrix"):
+        names = ("basis", "D", "x")  # condense_nodal(A, b, basis, D, x)
+    else:
+        names = ("x", "I", "D")  # skfem.condense(A, b, x, I, D)
+    if len(args) > len(names):
+        raise TypeError(f"condense_nodal takes at most {2 + len(names)} positional "
+                        f"arguments (A, b, {', '.join(names)}), got {2 + len(args)}.")
+    for name, value in zip(names, args):
+        if given[name] is not None:
+            raise TypeError(f"condense_nodal got {name!r} twice (by position and keyword).")
+        given[name] = value
+    basis, D, x, I = given["basis"], given["D"], given["x"], given["I"]
+    if basis is None or not hasattr(basis, "nodal_matrix"):
+        raise TypeError("condense_nodal needs the MeshfreeBasis: condense_nodal(A, b, basis, "
+                        "D, x) or, in skfem.condense's order, condense_nodal(A, b, x, "
+                        "D=..., basis=...).")
+    if (D is None) == (I is None):
+        raise ValueError("condense_nodal takes either D (the prescribed DOFs) or I (the "
+                         "others), not " + ("both." if D is not None else "neither."))
+    if I is not None:
+        D = np.setdiff1d(np.arange(N), _checked_dofs(I, N))
+    return basis, D, x
 
 
 def _checked_dofs(D, N):

@@ -156,10 +156,10 @@ def cell_basis_table(basis):
             if not vector or np.all(comp[basis.element_dofs[i]] == 0)]
     loc_nodes = node[basis.element_dofs[keep]]
     if vector:
-        V = np.array([basis.basis[i][0].value[0] for i in keep])
+        V = np.array([basis.basis[i][0][0] for i in keep])
         G = np.array([basis.basis[i][0].grad[0] for i in keep])
     else:
-        V = np.array([basis.basis[i][0].value for i in keep])
+        V = np.array([np.asarray(basis.basis[i][0]) for i in keep])
         G = np.array([basis.basis[i][0].grad for i in keep])
     ncells, nq = basis.dx.shape
     tind = (np.arange(basis.mesh.nelements) if basis.tind is None

@@ -57,3 +57,30 @@ def test_fe_dofs_in_d_are_plain(pure_rk):
         condense_nodal(K, np.zeros(mf.N), mf, [0], x=np.ones(3))
     with pytest.raises(ValueError, match="DOF indices"):
         condense_nodal(K, np.zeros(mf.N), mf, [mf.N + 5])
+
+
+def test_skfem_condense_argument_order(pure_rk):
+    """condense_nodal(A, b, x, I=..., D=..., basis=...) as skfem.condense takes
+    them: the same system as condense_nodal(A, b, basis, D, x); I is the
+    complement of D; misuse says what the forms are."""
+    m, mf = pure_rk
+    K = skfem.asm(laplace, mf)
+    f = np.ones(mf.N)
+    D = m.boundary_nodes()
+    g = 1 + 2 * m.p[0] - m.p[1]
+    ref = condense_nodal(K, f, mf, D, x=g)
+    keep = np.setdiff1d(np.arange(mf.N), D)
+    for out in (condense_nodal(K, f, g, D=D, basis=mf),
+                condense_nodal(K, f, x=g, I=keep, basis=mf),
+                condense_nodal(K, f, g, keep, basis=mf),  # skfem: (A, b, x, I)
+                condense_nodal(K, f, basis=mf, D=D, x=g)):
+        assert (out[0] != ref[0]).nnz == 0 and np.array_equal(out[1], ref[1])
+        assert np.array_equal(skfem.solve(*out), skfem.solve(*ref))
+    with pytest.raises(TypeError, match="needs the MeshfreeBasis"):
+        condense_nodal(K, f, g, D=D)
+    with pytest.raises(ValueError, match="not both"):
+        condense_nodal(K, f, g, D=D, I=keep, basis=mf)
+    with pytest.raises(ValueError, match="not neither"):
+        condense_nodal(K, f, mf)
+    with pytest.raises(TypeError, match="twice"):
+        condense_nodal(K, f, mf, D, D=D)

@@ -26,7 +26,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "skfem_meshfree"
 #: stage or an earlier one.  Keys are top-level modules or packages of
 #: ``skfem_meshfree``; ``explicit`` is the last stage (and has its own rules).
 STAGES = [
-    {"errors", "_csr", "_threads"},
+    {"errors", "_csr", "_threads", "_cache"},
     {"geometry", "topology", "tables"},
     {"supports"},
     {"neighbours"},
@@ -38,8 +38,9 @@ STAGES = [
     {"basis", "facet"},
     {"assembly", "_skfem_hooks"},
     {"mass", "operators", "nitsche", "constraints", "solvers"},
-    {"__init__", "__main__"},
+    {"__init__"},
     {"explicit"},
+    {"__main__"},
 ]
 
 #: The only core modules ``explicit/`` may import.

@@ -66,7 +66,7 @@ def test_vector_lumped_mass_is_the_scalar_one_per_component(kind):
     e = element_for(kind)
     scalar = MeshfreeBasis(m, e, intorder=4)
     vector = MeshfreeBasis(m, skfem.ElementVector(e), intorder=4)
-    assert vector.basis[0][0].value.shape[0] == m.dim()
+    assert np.asarray(vector.basis[0][0]).shape[0] == m.dim()
     with warnings.catch_warnings():  # fast or generic assembly, the same masses
         warnings.simplefilter("ignore", NonBilinearFormWarning)
         ml = lumped_mass(vector, rho)

@@ -179,12 +179,16 @@ def prescribe_half(prescribed, v_half, d, t, dt):
             v_half[pr.node, pr.comp] = (pr.at(t + dt) - d[pr.node, pr.comp]) / dt
 
 
-def fix_targets(dof_map, dofs, value, particle, fixed, prescribed):
+def fix_targets(dof_map, dofs, value, particle, fixed, prescribed, kind=None):
     """The (node, component) pairs that ``fix(dofs, ...=value)`` prescribes,
-    in the order the DOFs are given (:func:`.inputs.dof_indices`).  A DOF
-    listed twice is taken once where ``value`` is one number, refused where
-    the values are per DOF; a particle's DOF, or one that an earlier
-    prescription in ``prescribed`` holds (``fixed``), is refused."""
+    in the order the DOFs are given (:func:`.inputs.dof_indices`), and which
+    of the given DOFs they are (``keep``, indices into the DOFs after
+    repeats are taken out).  A DOF listed twice is taken once where
+    ``value`` is one number, refused where the values are per DOF; a
+    particle's DOF is refused.  A DOF that an earlier prescription in
+    ``prescribed`` holds (``fixed``) is left out where that one prescribes
+    the same ``kind`` and the same constant value (fixing a corner through
+    both of its edges), refused otherwise."""
     d = dof_indices("fix: dofs", dofs, dof_map.N)
     uniq, first, count = np.unique(d, return_index=True, return_counts=True)
     if len(uniq) < len(d):
@@ -200,14 +204,28 @@ def fix_targets(dof_map, dofs, value, particle, fixed, prescribed):
             f"fix: DOF {d[part][0]} belongs to node {node[part][0]}, a particle of a "
             "meshfree zone (its coefficient is not a nodal value); prescribe motion "
             "on FE-type DOFs only. With boundary='fe' every zone-boundary node is "
-            "FE-type; put the constrained nodes on the zone's boundary.")
-    taken = fixed[node, comp]
-    if taken.any():
-        k = int(np.flatnonzero(taken)[0])
+            "FE-type; put the constrained nodes on the zone's boundary, or keep them "
+            "FE-type with MeshfreeBasis(boundary=<their selection>).")
+    keep = np.ones(len(d), dtype=bool)
+    for k in np.flatnonzero(fixed[node, comp]):
         j = next(i for i, pr in enumerate(prescribed)
                  if np.any((pr.node == node[k]) & (pr.comp == comp[k])))
+        if _same_prescription(prescribed[j], node[k], comp[k], kind, value, k):
+            keep[k] = False
+            continue
         raise InputValueError(
             f"fix: DOF {d[k]} (node {node[k]}, component {comp[k]}) is prescribed already, by "
-            f"fix call {j + 1} ({prescribed[j].kind}; {int(taken.sum())} such DOF(s)): a DOF "
+            f"fix call {j + 1} ({prescribed[j].kind}), with another value or kind: a DOF "
             "takes one prescription. Leave it out of one of the calls.")
-    return node, comp
+    return node[keep], comp[keep], np.flatnonzero(keep)
+
+
+def _same_prescription(pr, node, comp, kind, value, k):
+    """Whether the earlier prescription ``pr`` gives (node, comp) the same
+    constant ``kind`` value as entry k of ``value``."""
+    if kind != pr.kind or callable(value) or callable(pr.value):
+        return False
+    a = np.asarray(value, dtype=np.float64)
+    mine = a if a.ndim == 0 else a.ravel()[k] if a.size > k else np.nan
+    theirs = pr.at(0.0)[(pr.node == node) & (pr.comp == comp)][0]
+    return bool(mine == theirs)

@@ -216,15 +216,20 @@ class Model:
 
         A DOF listed twice is taken once where the value is one number (and
         refused where the values are per DOF); a DOF that an earlier call
-        prescribes is refused (a DOF takes one prescription), as are
-        particles' DOFs and non-finite values.
+        prescribes is left out where that call gives it the same constant
+        value of the same kind (a corner fixed through both of its edges) and
+        refused otherwise (a DOF takes one prescription), as are particles'
+        DOFs and non-finite values.
         """
         if (displacement is None) == (velocity is None):
             raise InputValueError("fix: give exactly one of displacement= or velocity=.")
         kind = "displacement" if displacement is not None else "velocity"
         value = displacement if displacement is not None else velocity
-        node, comp = fix_targets(self.dof_map, dofs, value, self.particle_mask, self.fixed,
-                                 self.prescribed)
+        node, comp, keep = fix_targets(self.dof_map, dofs, value, self.particle_mask,
+                                       self.fixed, self.prescribed, kind)
+        if not callable(value) and np.ndim(value) != 0:
+            value = np.asarray(value).ravel()[keep] if np.size(value) > keep.max(
+                initial=-1) else value  # a wrong length is refused by Prescribed
         pr = Prescribed(node, comp, kind, value, name=f"fix(..., {kind}=...)")
         now = pr.validate(self.t)
         self.prescribed.append(pr)

@@ -16,6 +16,16 @@ from .errors import SimulationError
 
 __all__ = ["Result", "Series", "Observer", "Recorder", "EnergyCheck", "Progress"]
 
+#: Energies at most this times the largest energy of the run are round-off:
+#: the energy balance is 0 there, and :class:`EnergyCheck` does not test it.
+ROUNDOFF = 1e-6
+
+
+def above_roundoff(scale, largest):
+    """Whether energies of size ``scale`` (array or float) are above round-off
+    where the largest energy is ``largest``."""
+    return scale > ROUNDOFF * largest
+
 
 @dataclass
 class Result:
@@ -33,6 +43,11 @@ class Result:
         body starts with (initial velocities).  (Over the running largest, not
         the current values: those all return to near zero when a body comes
         back to its initial state, e.g. a step-loaded bar at t = 4L/c.)
+        It is 0 at the samples where every one of these energies is at
+        round-off level, i.e. where their largest so far is at most
+        ``ROUNDOFF`` (1e-6) times their largest over the whole run, the guard
+        of the ``energy_tolerance`` check: a run that starts at rest reports
+        0 there, not the ratio of two round-off numbers.
     displacement, force : dict of ndarray, (nsamples, len(dofs))
         Nodal displacements :math:`\\hat u` and internal forces of each
         recorded DOF set (the reaction where the DOFs are prescribed).
@@ -103,6 +118,7 @@ class Series:
     external: list = field(default_factory=list)
     contact: list = field(default_factory=list)
     balance: list = field(default_factory=list)
+    scale: list = field(default_factory=list)
     dt: list = field(default_factory=list)
 
 
@@ -159,6 +175,7 @@ class Recorder(Observer):
         s.external.append(en.external)
         s.contact.append(en.contact)
         s.balance.append(bal)
+        s.scale.append(scale)
         s.dt.append(state.dt)
         for k, (node, comp, rows) in self.probes.items():
             self.displacement[k].append((rows @ state.d)[np.arange(len(node)), comp])
@@ -190,10 +207,15 @@ class Recorder(Observer):
         """The :class:`Result` of what was recorded; ``extra``: ``steps``,
         ``stable_dt``, ``wall_time``, ``added_mass``, ``output``, ``distortion``."""
         s = self.series
+        energy = {k: np.array(getattr(s, k)) for k in
+                  ("kinetic", "internal", "external", "contact", "balance")}
+        scale = np.array(s.scale, dtype=np.float64)
+        finite = scale[np.isfinite(scale)]  # a run that blew up keeps its samples
+        if finite.size:  # round-off energies: no balance (see Result.energy)
+            energy["balance"][scale <= ROUNDOFF * finite.max()] = 0.0
         return Result(
             time=np.array(s.time),
-            energy={k: np.array(getattr(s, k)) for k in
-                    ("kinetic", "internal", "external", "contact", "balance")},
+            energy=energy,
             displacement={k: np.array(v) for k, v in self.displacement.items()},
             force={k: np.array(v) for k, v in self.force.items()},
             u=from_nodes(nodal(state.d)), v=from_nodes(nodal(state.v)),
@@ -221,7 +243,7 @@ class EnergyCheck(Observer):
         bal, scale = self.recorder.last_balance, self.recorder.last_scale
         self.largest = max(self.largest, scale)
         if (self.tolerance is not None and bal > self.tolerance
-                and scale > 1e-6 * self.largest and state.steps > 10):
+                and above_roundoff(scale, self.largest) and state.steps > 10):
             raise SimulationError(
                 f"energy balance error {bal:.3g} > energy_tolerance="
                 f"{self.tolerance} at t = {state.t:.6g} (step {state.steps}): the "
@@ -229,20 +251,33 @@ class EnergyCheck(Observer):
 
 
 class Progress(Observer):
-    """A tqdm bar over ``total`` steps, with time and energy balance."""
+    """A tqdm bar over the simulated time, from ``t_start`` to ``t_end``
+    (the fraction shown is t / t_end), with the step and the energy balance.
+
+    The bar's clock starts after the first step, whose time is mostly the
+    compilation of the kernels: the time left is estimated from the steps
+    that follow, not from that one, nor from an estimated number of steps
+    (the stable step changes during a run)."""
 
     every = 1
+    #: the bar's layout: simulated time done and to do, wall time, postfix
+    bar_format = ("{l_bar}{bar}| t = {n:.4g} of {total:.4g} "
+                  "[{elapsed}<{remaining}{postfix}]")
 
-    def __init__(self, total, recorder):
+    def __init__(self, t_start, t_end, recorder):
         from tqdm.auto import tqdm  # optional: only for progress=True
-        self.bar = tqdm(total=total, unit="step", leave=False)
-        self.recorder = recorder
+        self.bar = tqdm(total=float(t_end), initial=float(t_start), leave=False,
+                        bar_format=self.bar_format)
+        self.recorder, self.first = recorder, True
 
     def on_sample(self, state):
-        self.bar.update(1)
+        if self.first:  # leave the first step's compile time out of the estimate
+            self.bar.unpause()
+            self.first = False
+        self.bar.update(min(state.t, self.bar.total) - self.bar.n)
         if state.steps % 100 == 0:
-            self.bar.set_postfix(t=f"{state.t:.4g}",
-                                 balance=f"{self.recorder.series.balance[-1]:.2e}")
+            self.bar.set_postfix({"step": state.steps,
+                                  "balance": f"{self.recorder.series.balance[-1]:.2e}"})
 
     def on_failure(self, state, error):
         self.bar.close()

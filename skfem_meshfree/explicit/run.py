@@ -169,7 +169,7 @@ def _observers(model, control, t_end, recorder, energy_tolerance, output, output
     else:  # the full velocity at the frames' steps all the same (what a failure keeps)
         observers.append(_VelocityAtFrames(output_every))
     if progress:
-        observers.append(Progress(nsteps_est, recorder))
+        observers.append(Progress(model.t, t_end, recorder))
     return observers
 
 

@@ -185,6 +185,27 @@ def test_conflicting_fix_calls_are_refused():
                                               r"already, by fix call 1 \(displacement"):
         md.fix(b.nodal_dofs[0], velocity=1.0)
     md.fix(b.nodal_dofs[0, -1:], velocity=1.0)  # another DOF: fine
+    with pytest.raises(InputValueError, match="with another value or kind"):
+        md.fix(left(b), displacement=0.5)
+
+
+def test_the_same_prescription_twice_is_taken_once():
+    """A corner fixed through both of its edges (the same constant value and
+    kind): the later call leaves the DOF to the earlier one, so the DOF is
+    prescribed once and its reaction work booked once."""
+    md, b = model()
+    md.fix(left(b), displacement=0.0)
+    both = np.concatenate([left(b), b.nodal_dofs[0, -1:]])
+    md.fix(both, displacement=0.0)
+    assert sum(len(pr.node) for pr in md.prescribed) == len(left(b)) + 1
+    md.fix(left(b), displacement=0.0)  # nothing new: an empty prescription
+    assert sum(len(pr.node) for pr in md.prescribed) == len(left(b)) + 1
+    vals = np.arange(len(left(b)), dtype=float)
+    md2, b2 = model()
+    md2.fix(left(b2), displacement=vals)
+    md2.fix(left(b2)[::-1], displacement=vals[::-1])  # the same values, DOF by DOF
+    with pytest.raises(InputValueError, match="with another value or kind"):
+        md2.fix(left(b2), displacement=vals[::-1] + 1.0)
 
 
 # -- loads, initial state ------------------------------------------------------------

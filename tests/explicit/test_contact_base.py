@@ -1,7 +1,6 @@
 """What the contact methods share (explicit/contact/base.py and the name
 table): validation, the model's read-only view, node sizes and areas, the
 return map, contact points."""
-import warnings
 
 import numpy as np
 import pytest
@@ -111,8 +110,7 @@ def test_the_view_is_read_only_and_the_factory_is_deprecated():
     md.add_contact(RigidPlane([0, -1], [0, 1]), [0, 1, 2], method="segment", name="s")
     assert all(isinstance(c, Contact) for c in md.contacts) and isinstance(ct, Contact)
     assert issubclass(KinematicContact, Contact) and not isinstance(md, Contact)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
+    with pytest.warns(DeprecationWarning, match="Contact"):
         with pytest.raises(ValueError, match="method='x'"):
             Contact(md, RigidPlane([0, 0], [0, 1]), [0, 1, 2], 0.0, None, "c", method="x")
 
