@@ -9,9 +9,11 @@
   after every frame, with the same guarantee.
 
 Point data: the nodal displacement and velocity (padded to 3 components, so
-ParaView's "Warp By Vector" shows the deformed mesh).  Cell data: per
+ParaView's "Warp By Vector" shows the deformed mesh), and ``particle`` (1 at
+a meshfree zone's particles, 0 at FE-type nodes).  Cell data: per
 background element, the averages over its integration points of the
-effective plastic strain and the von Mises stress.
+effective plastic strain and the von Mises stress, and ``zone`` (the index
+of the basis the element belongs to in the model's list, -1 for none).
 """
 import logging
 import os
@@ -25,7 +27,7 @@ from .errors import SimulationError
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["OutputWriter", "FrameWriter", "cell_averages", "frame_safe"]
+__all__ = ["OutputWriter", "FrameWriter", "cell_averages", "zone_fields", "frame_safe"]
 
 
 def _pad3(a):
@@ -122,6 +124,17 @@ def cell_averages(mesh, zone_forces):
                 "von_mises": np.where(vol > 0, vm / vol, 0.0)}
 
 
+def zone_fields(mesh, zone_forces):
+    """Per mesh element the index of its zone (-1: none), per node 1.0 at the
+    meshfree zones' particles (0 elsewhere): constant fields of the output."""
+    zone = np.full(mesh.nelements, -1.0)
+    particle = np.zeros(mesh.nvertices)
+    for zf in zone_forces:
+        zone[np.unique(zf.table.cell)] = zf.index
+        particle[np.asarray(getattr(zf.basis, "particles", []), dtype=np.int64)] = 1.0
+    return zone, particle
+
+
 def frame_safe(frame):
     """Write a last frame if possible (never masks the original error)."""
     try:
@@ -141,12 +154,15 @@ class FrameWriter:
     def __init__(self, path, mesh, every, nodal, zone_forces):
         self.writer = OutputWriter(path, mesh)
         self.every, self.mesh, self.nodal, self.zone_forces = every, mesh, nodal, zone_forces
+        self.zone, self.particle = zone_fields(mesh, zone_forces)
 
     def frame(self, state):
         """Write ``state`` as a frame."""
         cd = cell_averages(self.mesh, self.zone_forces)
+        cd["zone"] = self.zone
         self.writer.write(state.t, {"displacement": self.nodal(state.d),
-                                    "velocity": self.nodal(state.v)}, cd)
+                                    "velocity": self.nodal(state.v),
+                                    "particle": self.particle}, cd)
 
     def on_start(self, state):
         self.frame(state)

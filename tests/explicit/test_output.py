@@ -90,3 +90,26 @@ def test_frame_safe_never_masks_the_error(caplog):
         raise OSError("disk full")
     frame_safe(broken)
     assert "could not write the last frame" in caplog.text
+
+
+def test_frames_mark_the_zones_and_the_particles(tmp_path, monkeypatch):
+    """Every frame carries ``zone`` (per element, the basis index) and
+    ``particle`` (per node) beside the fields ParaView warps and colours by."""
+    from skfem_meshfree import MeshfreeBasis
+    from skfem_meshfree.explicit import LinearElastic, Model
+    monkeypatch.chdir(tmp_path)
+    m = skfem.MeshQuad.init_tensor(np.linspace(0, 2, 5), np.linspace(0, 1, 3))
+    m = m.with_subdomains({"fe": lambda x: x[0] < 1, "mf": lambda x: x[0] > 1})
+    e = skfem.ElementVector(skfem.ElementQuad1())
+    fe = skfem.Basis(m, e, elements="fe", intorder=3)
+    mf = MeshfreeBasis(m, e, elements="mf", order=1, support=2.0, boundary="interface")
+    md = Model([fe, mf], material=LinearElastic(1.0, 0.3), density=1.0)
+    md.run(0.05, dt=0.01, output=str(tmp_path / "z.xdmf"), progress=False)
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "z.xdmf")) as rd:
+        rd.read_points_cells()
+        _, pd, cd = rd.read_data(rd.num_steps - 1)
+    zone = cd["zone"][0]
+    assert np.array_equal(zone[m.subdomains["fe"]], np.zeros(len(m.subdomains["fe"])))
+    assert np.array_equal(zone[m.subdomains["mf"]], np.ones(len(m.subdomains["mf"])))
+    assert np.array_equal(np.flatnonzero(pd["particle"]), np.sort(mf.particles))
+    assert len(mf.particles) > 0 and set(pd) == {"displacement", "velocity", "particle"}
