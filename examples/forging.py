@@ -367,7 +367,7 @@ def figures(fe, co, out):
     plt.close(fig)
 
     fig, axs = plt.subplots(1, 4, figsize=(12, 3))
-    for ax, st in zip(axs, np.linspace(0.2, s_co, 4)):
+    for ax, st in zip(axs, np.linspace(min(0.2, s_co / 4), s_co, 4)):
         draw(ax, co[1], st, title="coupled,")
     fig.tight_layout()
     fig.savefig(Path(out) / "forging_progress.png", dpi=150)

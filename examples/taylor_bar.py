@@ -17,7 +17,10 @@ stops, at once those of the face).
 Prints, per model and refinement: final length, impact-face radius (outer
 rim of the face) and the radius in contact with the wall, the largest
 effective plastic strain, the energy balance with and without the wall's work,
-the stable-step range, time per point per step and wall time; writes
+the stable-step range, time per point per step and wall time (the force kernel
+compiled by one internal force before the clock starts; the run's other
+kernels, the monitored force among them, still compile inside it: run twice,
+or ``python -m skfem_meshfree warmup`` first, for warm figures); writes
 ``taylor_bar.json``, ``taylor_bar.png`` (length and face radius against time;
 the final shape on the symmetry plane y = 0 coloured by effective plastic
 strain) and an XDMF series per run.
@@ -141,6 +144,7 @@ def run(level, model, t_end=80e-6, out=".", progress=True, wall=None, mesh="box"
     end = np.nonzero(np.isclose(m.p[2], L0))[0]
     rec = {"end": nd[2, end], "face_x": nd[0, face], "face_y": nd[1, face],
            "face_z": nd[2, face]}
+    md.internal_force()  # compiles the force kernels before the clock starts (no state change)
     t0 = time.perf_counter()
     r = md.run(t_end, record=rec, record_every=10, progress=progress,
                output=str(Path(out) / f"taylor_{model}_{level}.xdmf"))
