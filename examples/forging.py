@@ -1,7 +1,7 @@
 """The paper's forging example (figures 4-6): a rigid cylindrical punch into a block.
 
 Our set-up (the paper's figure 4 is not available; these are our assumptions,
-after METHOD.md): plane strain, half model (x >= 0), work piece
+chosen to match the paper's description): plane strain, half model (x >= 0), work piece
 0 <= x <= 2.0 in, 0 <= y <= 1.5 in; a rigid circular punch, R = 0.5 in,
 centred on x = 0, starting tangent to the top face, stroke 0.8 in; u_x = 0 at
 x = 0 (symmetry); a smooth anvil (u_y = 0) at y = 0; rho = 1e-2 lbf s^2/in^4,

@@ -23,7 +23,7 @@ Writes, into ``--out`` (default: this folder):
 - ``helmholtz_1d.json``: every figure printed.
 
 The figures use Gauss quadrature with 8 points per cell (``intorder=15``),
-the set-up of the independent check in METHOD.md; ``--schemes`` prints the
+the set-up of the independent check in docs/method.md; ``--schemes`` prints the
 table of the 8 runs for every integration scheme the package has.
 Run ``python examples/helmholtz_1d.py``.
 """

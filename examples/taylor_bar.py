@@ -2,7 +2,7 @@
 
 Copper bar L0 = 32.4 mm, R0 = 3.2 mm, v0 = 227 m/s onto a rigid frictionless
 wall at z = 0; rho = 8930 kg/m^3, E = 117 GPa, nu = 0.35, J2 with
-sigma_y = 400 MPa and linear hardening H = 100 MPa; 80 us (METHOD.md).  Units:
+sigma_y = 400 MPa and linear hardening H = 100 MPa; 80 us (docs/method.md).  Units:
 mm, s, N, MPa (rho in t/mm^3).  Quarter model on hexahedra (a box mapped to
 the quarter cylinder), symmetry planes x = 0 and y = 0.  Models: ``fe``
 (Q1, 2 x 2 x 2 Gauss, F-bar), ``coupled`` (meshfree, n = 1, c = 2, LBI,

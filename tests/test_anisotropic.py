@@ -1,4 +1,4 @@
-"""Supports that follow stretched cells: ``support_shape="directional"`` (issue 13).
+"""Supports that follow stretched cells: ``support_shape="directional"``.
 
 Directional supports a_Id = c h_Id (h_Id the node's extent along axis d) keep
 the neighbours per point and the conditioning of a grid of A-by-1 cells at

@@ -293,7 +293,7 @@ def test_order2_support3_gradients_are_refused_naming_a_working_support():
     mf = MeshfreeBasis(grid(8), QUAD, order=2, support=3.0)  # LBI: values only, fine
     x = np.array([[0.0, 0.3], [0.4, 0.0]])
     with pytest.raises(InconsistentMomentError) as err:
-        mf.evaluate(x)  # was: gradients off by h, silently
+        mf.evaluate(x)  # else: gradients off by h, silently
     msg = str(err.value)
     assert "gradients do not reproduce degree 2" in msg and "support=3.2" in msg
     c = float(msg.split("support >= ")[1].split()[0])
@@ -355,7 +355,7 @@ def test_evaluate_refuses_a_point_outside_its_given_cell():
     mf = MeshfreeBasis(m, QUAD)
     x = np.array([[0.9], [0.9]])
     with pytest.raises(ValueError, match="does not lie in its given element 0"):
-        mf.evaluate(x, cells=[0])  # was: clipped to the cell, a wrong answer
+        mf.evaluate(x, cells=[0])  # else: clipped to the cell, a wrong answer
     with pytest.raises(ValueError, match="one element per point"):
         mf.evaluate(x, cells=[0, 1])
     with pytest.raises(ValueError, match="element of the meshfree zone"):
@@ -446,7 +446,7 @@ def test_location_is_translation_and_scale_invariant(kind, n, elem, scale, offse
     x = offset + scale * rng.uniform(0.02, 0.98, (m.dim(), 40))
     lin = lambda y: 1.0 + ((y - offset) / scale) @ np.arange(1.0, m.dim() + 1)  # noqa: E731
     u = lin(m.p.T)
-    assert np.abs(mf.probes(x) @ u - lin(x.T)).max() < 1e-9  # was: "outside the zone"
+    assert np.abs(mf.probes(x) @ u - lin(x.T)).max() < 1e-9  # not: "outside the zone"
     V, G = mf.evaluate(x)
     for d in range(m.dim()):
         assert np.abs(G[d] @ u * scale - (d + 1)).max() < 1e-6
@@ -478,7 +478,7 @@ def test_huge_support_is_refused_before_allocating(monkeypatch):
     m = make_mesh("quad", 100)
     with pytest.raises(SupportTooLargeError, match=r"would take about [\d.]+ GB .*"
                                                    r"support <= [\d.]+ would fit") as err:
-        MeshfreeBasis(m, QUAD, support=50)  # was: 27 s, then MemoryError in numba
+        MeshfreeBasis(m, QUAD, support=50)  # not: 27 s, then MemoryError in numba
     assert isinstance(err.value, ValueError)
     assert err.value.estimate > 8e9
 

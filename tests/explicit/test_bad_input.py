@@ -2,7 +2,7 @@
 every case gets the exact error class and a key phrase of its message, or the
 right answer; none comes back silent, unclear or hangs.
 
-One test per defect of issue 26 (or a parametrized family of one class).
+One test per class of bad input (or a parametrized family of one class).
 Each case is small (a few elements, a few steps): the whole module runs in
 a few seconds.
 """
@@ -60,7 +60,7 @@ def left(b):
 # -- zones: overlap, gaps, the FE zones' meshes ------------------------------------
 
 def test_overlapping_bases_are_refused():
-    """Was: the overlap's mass and stiffness counted twice."""
+    """Otherwise the overlap's mass and stiffness would count twice."""
     m = strip()
     a = skfem.Basis(m, vec("quad"), intorder=3)
     b = skfem.Basis(m, vec("quad"), intorder=3, elements=np.array([2, 3]))
@@ -77,7 +77,7 @@ def test_elements_in_no_basis_warn_naming_how_many_and_where():
 
 
 def test_elements_that_cut_the_body_in_two_are_refused_unless_allowed():
-    """Was: the body silently lost half its mass, in two pieces."""
+    """Otherwise the body would silently lose the elements' mass and fall apart."""
     with pytest.raises(InputValueError, match="without them the body falls into 2 pieces "
                                               r"\(the mesh has 1\).*allow_unused_elements=True"):
         model(elements=np.array([0, 1, 3]))
@@ -99,7 +99,8 @@ def _one_quad(p, t=(0, 1, 2, 3)):
     ([(0, 0), (1, 0), (2, 0), (1, 1)], (0, 1, 2, 3), "<= 0 at node 1"),  # a 180° corner
 ])
 def test_tangled_fe_elements_are_refused(p, t, phrase):
-    """Was: run as they were.  (A zero-area element: scikit-fem's Basis refuses it.)"""
+    """A tangled element would run as it is.  (A zero-area element: scikit-fem's
+    Basis refuses it.)"""
     b = skfem.Basis(_one_quad(p, t), vec("quad"), intorder=3)
     with pytest.raises(InvalidMeshError, match=re.escape(phrase)):
         Model([b], material=ELASTIC, density=1.0)
@@ -114,7 +115,7 @@ def test_a_triangle_folded_over_its_neighbour_is_refused():
 
 
 def test_unmerged_nodes_in_an_fe_zone_warn():
-    """Was: a hidden crack (a fixed end's reaction came out 0)."""
+    """An unmerged seam is a hidden crack (a fixed end's reaction would be 0)."""
     p = np.array([[0, 1, 1, 0, 1, 2, 2, 1], [0, 0, 1, 1, 0, 0, 1, 1]], dtype=float)
     m = skfem.MeshQuad(p, np.array([[0, 1, 2, 3], [4, 5, 6, 7]]).T)
     with pytest.warns(UnmergedNodesWarning, match=r"2 pair\(s\) of nodes of the zones lie at "
@@ -125,7 +126,7 @@ def test_unmerged_nodes_in_an_fe_zone_warn():
 # -- fix ---------------------------------------------------------------------------
 
 def test_fix_takes_a_boolean_mask_as_a_mask():
-    """Was: a mask fixed DOFs 0 and 1."""
+    """A mask is not read as the DOFs 0 and 1."""
     md, b = model()
     mask = np.zeros(md.N, dtype=bool)
     mask[left(b)] = True
@@ -151,7 +152,7 @@ def test_fix_refuses_what_is_not_dofs(dofs, cls, phrase):
 
 
 def test_per_dof_values_pair_with_the_dofs_as_given():
-    """Was: the DOFs were sorted, the values not."""
+    """Values are not paired with the DOFs sorted."""
     md, _ = model()
     md.fix([5, 1, 3], displacement=[0.5, 0.1, 0.3])
     u = md.to_vector(md.d)
@@ -178,7 +179,7 @@ def test_fix_refuses_bad_values_where_they_enter(kw, cls, phrase):
 
 
 def test_conflicting_fix_calls_are_refused():
-    """Was: both kept, the velocity won, the reaction work was booked twice."""
+    """Two prescriptions of one DOF would both act, and book the reaction work twice."""
     md, b = model()
     md.fix(left(b), displacement=0.0)
     with pytest.raises(InputValueError, match=r"DOF \d+ \(node 0, component 0\) is prescribed "
@@ -211,7 +212,7 @@ def test_the_same_prescription_twice_is_taken_once():
 # -- loads, initial state ------------------------------------------------------------
 
 def test_initial_velocity_in_scikit_fems_nodal_layout():
-    """Was: (dim, nnodes) flattened in the wrong order."""
+    """(dim, nnodes) is not flattened in the wrong order."""
     md, b = model()
     v = np.zeros(md.N)
     v[b.nodal_dofs[0]] = np.arange(md.nnodes)
@@ -235,7 +236,7 @@ def test_initial_velocity_in_scikit_fems_nodal_layout():
     ("ok", lambda t: "1", InputValueError, "returned '1' at t = 0: not numbers"),
 ])
 def test_add_force_refuses_bad_loads_where_they_enter(f, amp, cls, phrase):
-    """Was: NaN at a fixed DOF ran to the end with NaN energies."""
+    """A NaN at a fixed DOF would run to the end with NaN energies."""
     md, _ = model()
     load = {"nan": np.full(md.N, np.nan), "short": np.ones(md.N - 1), "ok": np.ones(md.N)}[f]
     with pytest.raises(cls, match=re.escape(phrase)):
@@ -244,7 +245,7 @@ def test_add_force_refuses_bad_loads_where_they_enter(f, amp, cls, phrase):
 
 @pytest.mark.parametrize("where", ["load", "motion", "tool"])
 def test_an_input_that_turns_non_finite_during_a_run_is_named(where):
-    """Was: "det F <= 0 at element k", later."""
+    """Named for what it is, not a later "det F <= 0 at element k"."""
     md, b = model()
     md.fix(left(b), displacement=0.0)
 
@@ -267,7 +268,7 @@ def test_an_input_that_turns_non_finite_during_a_run_is_named(where):
 # -- contact -----------------------------------------------------------------------
 
 def test_a_tool_that_starts_inside_the_body_is_refused():
-    """Was: accepted with 1.2 h of penetration at t = 0."""
+    """A start 1.2 h inside the body is not accepted."""
     md, _ = model()
     bottom = np.flatnonzero(md.mesh.p[1] == 0.0)
     with pytest.raises(InputValueError, match=r"the RigidPlane starts inside the body at t = "
@@ -279,7 +280,7 @@ def test_a_tool_that_starts_inside_the_body_is_refused():
 
 
 def test_a_tool_velocity_returning_a_scalar_is_refused():
-    """Was: broadcast to every component."""
+    """A scalar is not broadcast to every component."""
     with pytest.raises(InputValueError, match=r"RigidPlane: velocity returned shape \(\) "
                                               r"at t = 0.*a vector of 2 numbers"):
         RigidPlane([0.0, -1.0], [0.0, 1.0], velocity=lambda t: 1.0)
@@ -335,7 +336,7 @@ def test_material_parameters_that_are_not_numbers(value):
 
 @pytest.mark.parametrize("kw, cls, phrase", [
     (dict(dt=0.0), InputValueError, "dt=0.0: the time step must be a positive number"),
-    (dict(dt=-0.1), InputValueError, "dt=-0.1: the time step"),  # was: a hang
+    (dict(dt=-0.1), InputValueError, "dt=-0.1: the time step"),  # else a hang
     (dict(dt=np.nan), InputValueError, "dt=nan"),
     (dict(t_end=np.inf), InputValueError, "t_end=inf: the end time must be a finite number"),
     (dict(t_end="1.0"), InputTypeError, "t_end='1.0': the end time must be a real number"),
@@ -382,7 +383,7 @@ def test_every_run_argument_is_declared():
 
 
 def test_record_columns_come_in_the_order_asked_for():
-    """Was: sorted."""
+    """Not sorted."""
     md, b = model()
     md.fix(left(b), displacement=0.0)
     f = np.zeros(md.N)
@@ -395,7 +396,7 @@ def test_record_columns_come_in_the_order_asked_for():
 
 
 def test_run_after_an_interrupt_is_refused():
-    """Was: time and displacement advanced, the velocity the initial one."""
+    """Its time and displacement advanced, its velocity the initial one: no resume."""
     md, b = model()
     md.fix(left(b), displacement=0.0)
 
