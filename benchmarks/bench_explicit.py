@@ -28,6 +28,13 @@ runs cancels a run's fixed cost): microseconds per point per step all-in and
 of the force kernel alone, the estimates made, the coupled / FE and meshfree /
 FE ratios; with ``--baseline DIR`` before and after alternately in child
 processes.  Writes ``benchmarks/results/explicit_3d.json``.
+
+``--forging``: the forging example's step (``benchmarks/explicit_forging.py``):
+40 x 30 and 80 x 60, FE-only and coupled, with the run's defaults and the
+segment contact: CPU us per point per step all-in and of the force kernel
+alone, all-in / kernel, steps per inch of stroke, coupled / FE per inch; with
+``--baseline DIR`` before and after alternately in child processes, min of
+``--reps``.  Writes ``benchmarks/results/explicit_forging.json``.
 """
 import argparse
 import contextlib
@@ -420,6 +427,59 @@ def taylor_main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), window=(10e-6,
     return out
 
 
+#: The stroke timed per mesh (in), after the warm-up of explicit_forging.py.
+FORGING_STROKES = {40: 0.04, 80: 0.015}
+
+
+def forging_main(meshes=(40, 80), baseline=None, reps=2):
+    """``--forging``: :mod:`explicit_forging` per mesh and model, before and
+    after alternately in children; the minima of ``reps`` and the ratios."""
+    codes = dict([("before", Path(baseline))] if baseline else [], after=HERE.parent)
+    script = HERE / "explicit_forging.py"
+    best = {}
+    for _ in range(reps):
+        for n in meshes:
+            for kind in ("fe", "coupled"):
+                for label, code in codes.items():
+                    out = subprocess.run(
+                        [sys.executable, str(script), str(n), kind, str(FORGING_STROKES[n])],
+                        capture_output=True, text=True, check=True,
+                        env=dict(os.environ, PYTHONPATH=str(code),
+                                 SKFEM_MESHFREE_FORCE_THREADS="1"))
+                    row = json.loads(out.stdout.strip().splitlines()[-1])
+                    print(json.dumps({"code": label, **row}), flush=True)
+                    key = (label, n, kind)
+                    if key not in best or row["cpu s per step (all-in)"] < \
+                            best[key]["cpu s per step (all-in)"]:
+                        best[key] = row
+    summary = []
+    for (label, n, kind), row in sorted(best.items()):
+        fe = best[label, n, "fe"]
+        line = {"code": label, **row,
+                "coupled / fe per in (all-in)": (
+                    row["cpu s per step (all-in)"] * row["steps per in"]) / (
+                    fe["cpu s per step (all-in)"] * fe["steps per in"])}
+        if label == "after" and "before" in codes:
+            b = best["before", n, kind]
+            line["before / after (all-in)"] = b["cpu s per step (all-in)"] / \
+                row["cpu s per step (all-in)"]
+            line["before / after (kernel)"] = b["cpu s per step (kernel)"] / \
+                row["cpu s per step (kernel)"]
+        summary.append(line)
+    print("\ncode   mesh     model    all-in  kernel us/pt/step  all-in/kernel  steps/in  "
+          "coupled/fe per in")
+    for ln in summary:
+        print(f"{ln['code']:6s} {ln['mesh']:8s} {ln['model']:8s} "
+              f"{ln['us per point per step (all-in)']:6.3f}  "
+              f"{ln['us per point per step (kernel)']:6.3f}             "
+              f"{ln['all-in / kernel']:5.2f}  {ln['steps per in']:8.0f}  "
+              f"{ln['coupled / fe per in (all-in)']:5.2f}")
+    (HERE / "results").mkdir(exist_ok=True)
+    (HERE / "results" / "explicit_forging.json").write_text(
+        json.dumps({"summary": summary}, indent=1, default=float))
+    return summary
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] in ("--quick-one", "--taylor-one"):
         a = sys.argv[2:]
@@ -440,8 +500,13 @@ if __name__ == "__main__":
                     help="only the all-in step of FE-only and coupled (min of --reps), "
                          "before / after with --baseline")
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--forging", action="store_true",
+                    help="the forging example's step, 40 x 30 and 80 x 60")
+    ap.add_argument("--meshes", type=int, nargs="+", default=[40, 80])
     args = ap.parse_args()
-    if args.quick:
+    if args.forging:
+        forging_main(tuple(args.meshes), args.baseline, args.reps)
+    elif args.quick:
         quick_main(args.steps, args.baseline, args.reps)
     elif args.taylor:
         taylor_main(tuple(args.levels), tuple(args.models),

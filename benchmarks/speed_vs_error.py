@@ -5,9 +5,12 @@ plate with a hole (``examples/problems.py``), four refinements of every model:
 scikit-fem FE Q1 and Q2, RK (n = 1, c = 2) with 2 x 2 and 4 x 4 Gauss, SCNI,
 LBI, and coupled FE/LBI (meshfree next to the clamp, resp. around the hole).
 Wall time is basis construction + assembly + solve (the same sparse direct
-solver for all), measured after a warm-up run, in one process.  Writes
-``docs/speed_vs_error.png``, ``docs/speed_vs_error.md`` and
-``benchmarks/results/speed_vs_error.json``.
+solver for all), measured after a warm-up run of every model on the coarsest
+mesh, in one process.  Writes ``docs/speed_vs_error.png``,
+``docs/speed_vs_error.md`` (the tables of each problem under its name in
+bold, no heading: the docs include it in a page's section) and
+``benchmarks/results/speed_vs_error.json``; ``--from-json`` writes the figure
+and the tables again from that JSON, without running anything.
 """
 import argparse
 import json
@@ -23,6 +26,7 @@ import problems as P  # noqa: E402
 
 LEVELS = {"beam": [(16, 4), (32, 8), (64, 16), (128, 32)],
           "plate": [(8, 12), (16, 24), (32, 48), (64, 96)]}
+TITLES = {"beam": "Timoshenko beam", "plate": "Plate with a hole"}
 TARGETS = (3e-2, 1e-2, 3e-3)
 
 
@@ -67,7 +71,7 @@ def cheapest(rows, target):
 def markdown(res):
     lines = []
     for name, rows in res.items():
-        lines += [f"### {name}", "",
+        lines += [f"**{TITLES.get(name, name)}**", "",
                   "| model | cells | DOFs | energy error | L2 error | time (s) |",
                   "|---|---|---|---|---|---|"]
         for r in rows:
@@ -117,11 +121,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description="speed against error")
     ap.add_argument("--docs", default=str(ROOT / "docs"))
     ap.add_argument("--json", default=str(HERE / "results" / "speed_vs_error.json"))
+    ap.add_argument("--from-json", action="store_true",
+                    help="write the figure and tables from --json, running nothing")
     args = ap.parse_args(argv)
-    res = run()
+    if args.from_json:
+        res = json.loads(Path(args.json).read_text())
+    else:
+        res = run()
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(res, indent=1))
     Path(args.docs).mkdir(parents=True, exist_ok=True)
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(res, indent=1))
     md = markdown(res)
     Path(args.docs, "speed_vs_error.md").write_text(md)
     plot(res, Path(args.docs, "speed_vs_error.png"))

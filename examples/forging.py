@@ -38,16 +38,22 @@ folded cells filled), ``forging_plastic_strain.png`` (fig. 5),
 ``forging_zoom.png`` (the punch face at three strokes, both models),
 ``forging_force.png`` (punch force against stroke), ``forging_distortion.png``
 (the smallest corner ratio / det F against stroke) and ``forging.json`` (the
-summary).
+summary; ``forging_<n>.json`` for another mesh), all into ``--out DIR``
+(default the current folder, created if missing).  Each run's wall time is
+``Model.run``'s (the steps, contact, fold checks and XDMF frames), after a
+warm-up: both models first run 1e-4 in of stroke on an 8 x 6 mesh, so numba's
+compilation, or the loading of its cached kernels, is outside the clock.
 
-Run ``python examples/forging.py`` (about 4 minutes here; ``--n 80`` for the
-80 x 60 mesh, about 40; ``--quick`` for a 40 x 30 run to 0.1 in).  The summary
+Run ``python examples/forging.py`` (about 2 minutes on 2 cores; ``--n 80``
+for the 80 x 60 mesh, whose two runs in ``docs/forging_80.json`` took 32
+minutes; ``--quick`` for a 40 x 30 run to 0.1 in).  The summary
 keeps each force-stroke curve's running mean over 0.02 in at every 0.0025 in;
 an 80 x 60 run in a folder that holds the 40 x 30 ``forging.json`` also
 reports the two meshes' difference (``compare_meshes``).
 """
 import argparse
 import json
+import tempfile
 import time
 from pathlib import Path
 
@@ -474,13 +480,25 @@ def steps_to(run_data, stroke):
     return min(k * RECORD_EVERY, int(r.steps))
 
 
+def warm_up(speed=40.0, contact=None, surface=None):
+    """FE-only and coupled on an 8 x 6 mesh to 1e-4 in of stroke, untimed,
+    with their output: numba compiles the kernels of a run (or loads them from
+    its cache) on their first call."""
+    with tempfile.TemporaryDirectory() as d:
+        for coupled in (False, True):
+            run(8, coupled, 1e-4, speed, d, False, contact=contact, surface=surface)
+
+
 def main(n=40, stroke=0.8, speeds=(40.0,), out=".", plot=True, progress=True,
-         fe_stroke=None, coupled_stroke=None, contact=None, surface=None):
+         fe_stroke=None, coupled_stroke=None, contact=None, surface=None, warm=True):
     """FE-only driven to ``fe_stroke`` (default ``stroke``: where FE survives the
     full stroke it is driven on until it fails) and coupled to ``stroke`` (or
-    on to ``coupled_stroke``) runs."""
+    on to ``coupled_stroke``) runs, after :func:`warm_up` unless ``warm=False``."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     contact = CONTACT if contact is None else contact
+    if warm:
+        warm_up(speeds[0], contact, surface)
     fe = run(n, False, max(stroke, fe_stroke or stroke), speeds[0], out, progress,
              contact=contact)
     co = run(n, True, max(stroke, coupled_stroke or stroke), speeds[0], out, progress,
@@ -557,7 +575,7 @@ if __name__ == "__main__":
     ap.add_argument("--contact", choices=("penalty", "segment"), default=CONTACT,
                     help="the punch contact: nodal penalty springs, or the penalty "
                          "pressure integrated over the top-face facets")
-    ap.add_argument("--out", default=".")
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     args = ap.parse_args()
     if args.quick:
         main(40, 0.1, tuple(args.speeds), args.out, contact=args.contact,

@@ -13,7 +13,7 @@ refuses it (``InconsistentMomentError``); such runs then impose u(0), u(2.5)
 by the transformation method (``boundary="interface"`` with
 ``condense_nodal``), and the figure titles say so.
 
-Writes, into ``--out`` (default: this folder):
+Writes, into ``--out DIR`` (default the current folder, created if missing):
 
 - ``helmholtz_k1.png``, ``helmholtz_k3.png``: laid out like the paper's
   figures 2 and 3, one panel per order; squares consistent mass, triangles
@@ -24,8 +24,9 @@ Writes, into ``--out`` (default: this folder):
 
 The figures use Gauss quadrature with 8 points per cell (``intorder=15``),
 the set-up of the independent check in docs/method.md; ``--schemes`` prints the
-table of the 8 runs for every integration scheme the package has.
-Run ``python examples/helmholtz_1d.py``.
+table of the 8 runs for every integration scheme the package has, and
+``--no-convergence`` leaves the particle-count study (and its figure) out.
+Run ``python examples/helmholtz_1d.py`` (a few seconds).
 """
 import argparse
 import json
@@ -190,7 +191,7 @@ def plot_convergence(conv, path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent))
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     ap.add_argument("--schemes", action="store_true",
                     help="also print the 8 runs for every integration scheme")
     ap.add_argument("--no-convergence", action="store_true")

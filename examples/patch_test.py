@@ -8,8 +8,9 @@ u = a + B x imposed on the whole boundary.  For each integration scheme
 the table gives the maximum nodal error over max|u|, and the figure shows the
 error field of each.
 
-Run ``python examples/patch_test.py`` (``--out`` for the folder of
-``patch_test.png``); ``examples/patch_test.ipynb`` is the same as a notebook.
+Prints the table and writes ``patch_test.png`` into ``--out DIR`` (default the
+current folder, created if missing).  Run ``python examples/patch_test.py``
+(a few seconds); ``examples/patch_test.ipynb`` is the same as a notebook.
 """
 import argparse
 from pathlib import Path
@@ -99,12 +100,13 @@ def plot(mesh, rows, path=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent))
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     mesh, rows = run()
     print(table(rows))
-    Path(args.out).mkdir(parents=True, exist_ok=True)
-    plot(mesh, rows, Path(args.out) / "patch_test.png")
+    plot(mesh, rows, out / "patch_test.png")
     return rows
 
 

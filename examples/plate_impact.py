@@ -10,16 +10,21 @@ the block next to the wall, where the plastic flow is, FE Q1 with F-bar beyond.
 Material: E = 200 GPa, nu = 0.3, J2 with sigma_y = 300 MPa and H = 1 GPa,
 rho = 7.8e-9 t/mm^3 (mm, s, N, MPa).  v0 = 200 m/s.
 
-Writes an XDMF time series (``plate_impact.xdmf``: displacement, velocity,
-plastic strain and von Mises stress per element; open it in ParaView and
-"Warp By Vector" the displacement) and ``plate_impact.png`` (energies against
-time), and prints the final length, the largest effective plastic strain, the
-energy balance and the wall time.
+Writes, into ``--out DIR`` (default the current folder, created if missing),
+an XDMF time series (``plate_impact.xdmf``: displacement, velocity, plastic
+strain and von Mises stress per element; open it in ParaView and "Warp By
+Vector" the displacement), ``plate_impact.png`` (energies against time) and
+``plate_impact.json`` (the printed summary), and prints the final length, the
+largest effective plastic strain, the energy balance and the wall time of the
+run (after a warm-up: the same mesh first runs 1 us, so numba's compilation,
+or the loading of its cached kernels, is outside the clock).
 
-Run ``python examples/plate_impact.py`` (``--quick`` for a coarse, short run).
+Run ``python examples/plate_impact.py`` (40 x 10 elements, 20 us; ``--quick``:
+20 x 5, 5 us).
 """
 import argparse
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +37,9 @@ L, H = 20.0, 5.0  # half model: 0 <= y <= H
 V0 = 200e3  # mm/s
 
 
-def main(nx=40, ny=10, t_end=20e-6, out=".", plot=True, progress=True):
+def simulate(nx=40, ny=10, t_end=20e-6, output=None, progress=True):
+    """Build the block on nx x ny elements and run it to ``t_end`` (``output``:
+    the XDMF file); returns the mesh and the :class:`Result`."""
     m = skfem.MeshQuad.init_tensor(np.linspace(0, L, nx + 1), np.linspace(0, H, ny + 1))
     m = m.with_subdomains({"mf": lambda x: x[0] < L / 3, "fe": lambda x: x[0] >= L / 3})
     e = skfem.ElementVector(skfem.ElementQuad1())
@@ -47,8 +54,24 @@ def main(nx=40, ny=10, t_end=20e-6, out=".", plot=True, progress=True):
     v[fe.nodal_dofs[0]] = -V0
     model.set_initial_velocity(v)
     far = fe.get_dofs(lambda x: x[0] == L).nodal["u^1"]
-    r = model.run(t_end, record={"far": far, "wall": wall}, progress=progress,
-                  output=str(Path(out) / "plate_impact.xdmf"))
+    r = model.run(t_end, record={"far": far, "wall": wall}, progress=progress, output=output)
+    return m, r
+
+
+def warm_up(nx=40, ny=10):
+    """The same mesh run for 1 us, untimed, with its output: numba compiles the
+    kernels of a run (or loads them from its cache) on their first call."""
+    with tempfile.TemporaryDirectory() as d:
+        simulate(nx, ny, 1e-6, str(Path(d) / "warm_up.xdmf"), progress=False)
+
+
+def main(nx=40, ny=10, t_end=20e-6, out=".", plot=True, progress=True):
+    """The impact on nx x ny elements to ``t_end``; returns the printed summary
+    and the :class:`Result`."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    warm_up(nx, ny)
+    m, r = simulate(nx, ny, t_end, str(out / "plate_impact.xdmf"), progress)
     ep = max(p.max() for p in r.plastic_strain)
     summary = {
         "elements": int(m.nelements),
@@ -79,15 +102,15 @@ def main(nx=40, ny=10, t_end=20e-6, out=".", plot=True, progress=True):
         ax.set_ylabel("energy (N mm)")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(Path(out) / "plate_impact.png", dpi=120)
+        fig.savefig(out / "plate_impact.png", dpi=120)
         plt.close(fig)
     return summary, r
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="coarse mesh, short run")
-    ap.add_argument("--out", default=".")
+    ap.add_argument("--quick", action="store_true", help="20 x 5 elements, 5 us")
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     args = ap.parse_args()
     if args.quick:
         s, _ = main(20, 5, 5e-6, args.out)

@@ -18,6 +18,10 @@ whole mesh with Gauss 2 x 2 or 4 x 4, SCNI or LBI; and a coupled FE/LBI model
 Errors are measured on the true fields: displacements and their pointwise
 gradients at 4 x 4 Gauss points per cell (for RK, a Gauss basis with the same
 particles and supports), relative L2 and energy norms.
+
+A module, not a script: ``tests/test_convergence.py`` and
+``benchmarks/speed_vs_error.py`` import it (``load_example``); it writes no
+files.
 """
 import importlib.util
 import time

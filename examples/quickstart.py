@@ -10,11 +10,13 @@ Symmetry conditions u_x = 0 on x = 0 and u_y = 0 on y = 0 go through plain
 
 Prints the displacement L2 and energy-norm errors against the exact solution,
 the stress concentration sigma_xx(0, a) (exact 3), the same figures for pure
-FE on the same mesh, and the time spent; writes ``quickstart.vtu`` (meshio)
-and ``quickstart.png``.
+FE on the same mesh, and the time spent in basis construction, assembly and
+solve (those of a second solve on the same mesh: numba's compilation, or the
+loading of its cached kernels, is in the first); writes
+``quickstart.vtu`` (meshio) and ``quickstart.png``.
 
-Run ``python examples/quickstart.py`` (add ``--out DIR`` to choose where the
-files go).
+Run ``python examples/quickstart.py`` (``--out DIR``: the folder for the files,
+default the current folder, created if missing; ``--nr``, ``--nt``: the mesh).
 """
 import argparse
 import time
@@ -246,13 +248,22 @@ def write_outputs(mesh, res, out):
     plt.close(fig)
 
 
+def warm_up(mesh):
+    """Both solves on ``mesh``, untimed: numba compiles its kernels (or loads
+    them from its cache) on their first call, for the array types and layouts
+    this mesh gives, so that the times of the solves after this are theirs."""
+    solve(mesh, mf_radius=2.0)
+    solve(mesh, mf_radius=0.0)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent), help="output folder")
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     ap.add_argument("--nr", type=int, default=16)
     ap.add_argument("--nt", type=int, default=24)
     args = ap.parse_args(argv)
     mesh = plate_mesh(args.nr, args.nt)
+    warm_up(mesh)
     coupled = solve(mesh, mf_radius=2.0)
     fem = solve(mesh, mf_radius=0.0)
     print(f"plate with a hole, {mesh.nelements} quads, {coupled['ndofs']} DOFs, "
@@ -264,8 +275,8 @@ def main(argv=None):
         print(f"{name:<22}{r['l2_error']:>10.2e}{r['energy_error']:>12.2e}"
               f"{r['sxx_at_hole']:>10.3f}{r['time_basis']:>9.3f}"
               f"{r['time_assembly']:>8.3f}{r['time_solve']:>9.3f}")
-    print("(times include numba's one-off compilation on a first run; later runs "
-          "load it from the cache)")
+    print("(seconds of a second solve on this mesh: numba compiles its kernels, or loads "
+          "them from its cache, in the first)")
     write_outputs(mesh, coupled, args.out)
     print(f"wrote {Path(args.out) / 'quickstart.vtu'} and quickstart.png")
     return coupled, fem

@@ -11,11 +11,16 @@ shape functions with 9 x 9 Gauss points per cell (``intorder=10``).
 as the scheme's eigenvalues below 0.9 times the reference's tenth nonzero one,
 minus the reference's own count there.
 
-Run ``python examples/stability.py --out docs`` to write ``stability.json``,
-``stability.md`` and ``scni_spurious_mode.png`` (the lowest spurious SCNI
-mode, c = 1.5).
+Writes ``stability.json``, ``stability.md`` (the table, Markdown with no
+heading: the docs include it in a page) and ``scni_spurious_mode.png`` (the
+lowest spurious SCNI mode, n = 1, c = 1.5, 11 x 11 nodes) into ``--out DIR``
+(default the current folder, created if missing).  Run
+``python examples/stability.py`` (11 x 11 and 21 x 21 nodes, every case of
+``CASES``: about 15 s); ``--quick``: 11 x 11 nodes, n = 1 with c = 1.5 alone
+(a few seconds).
 """
 import argparse
+import functools
 import json
 from pathlib import Path
 
@@ -32,8 +37,13 @@ CASES = [(1, 1.5), (1, 2.0), (1, 3.0), (2, 2.5), (2, 3.0)]
 REFERENCE = {"integration": "gauss", "intorder": 10}
 
 
+@functools.lru_cache(maxsize=4)
 def spectrum(n, order, support, integration, intorder=None, segment_points=2):
-    """Zero-eigenvalue count of K, generalized eigenvalues and vectors, basis."""
+    """Zero-eigenvalue count of K, generalized eigenvalues and vectors, basis.
+
+    The last four are kept (callers must not modify them): :func:`compare`
+    asks for each reference twice, and after ``--quick`` the figure finds its
+    two spectra there."""
     g = np.linspace(0.0, 1.0, n)
     m = skfem.MeshQuad1.init_tensor(g, g)
     kw = {} if integration == "gauss" else {"segment_points": segment_points}
@@ -61,8 +71,9 @@ def compare(n, order, support, scheme, segment_points=2):
             "ratio_max": float(ratio.max()), "spurious_modes": spurious}
 
 
-def study(sizes=(11, 21)):
-    return [compare(n, o, c, s) for n in sizes for o, c in CASES for s in ("lbi", "scni")]
+def study(sizes=(11, 21), cases=CASES):
+    """:func:`compare` for LBI and SCNI, every size and (order, support) case."""
+    return [compare(n, o, c, s) for n in sizes for o, c in cases for s in ("lbi", "scni")]
 
 
 def plot_spurious_mode(path, n=11, support=1.5):
@@ -71,7 +82,7 @@ def plot_spurious_mode(path, n=11, support=1.5):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     _, ref, _, _ = spectrum(n, 1, support, **REFERENCE)
-    _, lam, X, b = spectrum(n, 1, support, "scni")
+    _, lam, X, b = spectrum(n, 1, support, "scni", segment_points=2)
     # the first mode that drops out of step with the reference spectrum: a
     # spurious mode inserted below the physical one of the same index
     k = next(i for i in range(3, len(lam)) if lam[i] < 0.9 * ref[i])
@@ -108,11 +119,13 @@ def markdown(rows):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent))
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
+    ap.add_argument("--quick", action="store_true",
+                    help="11 x 11 nodes, n = 1 with c = 1.5 only")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = study()
+    rows = study((11,), [(1, 1.5)]) if args.quick else study()
     md = markdown(rows)
     print(md)
     (out / "stability.md").write_text(md)

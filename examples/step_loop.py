@@ -9,7 +9,8 @@ the run's rule for the last step (shortened to end at ``t_end``).  The two
 give the same displacements, velocities, plastic history and energies to
 the last bit: the run is this loop plus its step control and observers.
 
-Run ``python examples/step_loop.py`` (``--steps``).
+Run ``python examples/step_loop.py`` (``--steps``, default 100: a few
+seconds); it prints the differences and writes no files.
 """
 import argparse
 

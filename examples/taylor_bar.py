@@ -17,20 +17,24 @@ stops, at once those of the face).
 Prints, per model and refinement: final length, impact-face radius (outer
 rim of the face) and the radius in contact with the wall, the largest
 effective plastic strain, the energy balance with and without the wall's work,
-the stable-step range, time per point per step and wall time (the force kernel
-compiled by one internal force before the clock starts; the run's other
-kernels, the monitored force among them, still compile inside it: run twice,
-or ``python -m skfem_meshfree warmup`` first, for warm figures); writes
-``taylor_bar.json``, ``taylor_bar.png`` (length and face radius against time;
-the final shape on the symmetry plane y = 0 coloured by effective plastic
-strain) and an XDMF series per run.
+the stable-step range, time per point per step and wall time.  The clock
+holds ``Model.run`` alone (the steps, the fold checks, the wall, the XDMF
+frames), after a warm-up: each model first runs 1 us on the coarse level, so
+numba's compilation, or the loading of its cached kernels, is outside it.
+Writes ``taylor_bar.json``, ``taylor_bar.png`` (length and face radius against
+time; the final shape on the symmetry plane y = 0 coloured by effective
+plastic strain) and an XDMF series per run into ``--out DIR`` (default the
+current folder, created if missing).
 
 Run ``python examples/taylor_bar.py`` (``--levels 1 2 3``, ``--models fe
 coupled mf``, ``--wall constraint|penalty``, ``--mesh box|ogrid``; ``--quick``:
-the coarse level, 20 us).
+the coarse level, 20 us).  The nine runs of all three levels and models
+recorded in ``docs/taylor_bar.json`` took 816 s of run time together on 2
+cores, a second job sharing them.
 """
 import argparse
 import json
+import tempfile
 import time
 from pathlib import Path
 
@@ -144,7 +148,7 @@ def run(level, model, t_end=80e-6, out=".", progress=True, wall=None, mesh="box"
     end = np.nonzero(np.isclose(m.p[2], L0))[0]
     rec = {"end": nd[2, end], "face_x": nd[0, face], "face_y": nd[1, face],
            "face_z": nd[2, face]}
-    md.internal_force()  # compiles the force kernels before the clock starts (no state change)
+    md.internal_force()  # the force kernels compiled before the clock (no state change)
     t0 = time.perf_counter()
     r = md.run(t_end, record=rec, record_every=10, progress=progress,
                output=str(Path(out) / f"taylor_{model}_{level}.xdmf"))
@@ -228,8 +232,22 @@ def figure(runs, out):
     plt.close(fig)
 
 
+def warm_up(models=("fe", "coupled", "mf"), wall=None, mesh="box"):
+    """Each model on the coarse level for 1 us, untimed, with its output: numba
+    compiles the kernels of a run (or loads them from its cache) on their
+    first call."""
+    with tempfile.TemporaryDirectory() as d:
+        for model in models:
+            run(1, model, 1e-6, d, False, wall, mesh)
+
+
 def main(levels=(1, 2, 3), models=("fe", "coupled", "mf"), t_end=80e-6, out=".",
-         plot=True, progress=True, wall=None, mesh="box"):
+         plot=True, progress=True, wall=None, mesh="box", warm=True):
+    """Every level and model to ``t_end`` (after :func:`warm_up`, unless
+    ``warm=False``); returns the summaries."""
+    Path(out).mkdir(parents=True, exist_ok=True)
+    if warm:
+        warm_up(models, wall, mesh)
     runs = []
     for level in levels:
         for model in models:
@@ -248,7 +266,7 @@ if __name__ == "__main__":
     ap.add_argument("--levels", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--models", nargs="+", default=["fe", "coupled", "mf"])
     ap.add_argument("--quick", action="store_true", help="level 1, 20 us")
-    ap.add_argument("--out", default=".")
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     ap.add_argument("--wall", choices=["constraint", "penalty"], default=WALL,
                     help="kinematic wall (default) or penalty springs (WALL_PENALTY)")
     ap.add_argument("--mesh", choices=["box", "ogrid"], default="box")

@@ -5,10 +5,15 @@ sigma_0 = 1e-3 applied suddenly at x = L at t = 0.  The exact end displacement
 is a triangle wave: peak 2 sigma_0 L / E at t = 2L/c, period 4L/c.  The bar is
 FE (P1, 2-point Gauss) for x < 0.3 and x > 0.7 and meshfree (n = 1, c = 2,
 LBI, ``boundary="fe"``) between; the FE-only bar on the same nodes runs beside
-it.  Prints the peak and period errors and the largest difference between the
-two bars, and writes ``wave_bar.png``.
+it.  Prints the peak and period errors, the largest difference between the
+two bars and the wall time of each run (after a warm-up: both bars first run
+to t = 0.5 on the same nodes, so numba's compilation, or the loading of its
+cached kernels, is outside the clock), and writes ``wave_bar.png`` and
+``wave_bar.json`` (the printed summary) into ``--out DIR`` (default the
+current folder, created if missing).
 
-Run ``python examples/wave_bar.py`` (``--n`` elements, ``--out`` folder).
+Run ``python examples/wave_bar.py`` (``--n`` elements, default 100: about a
+second; ``--quick``: 50 elements).
 """
 import argparse
 import json
@@ -51,7 +56,18 @@ def run(n=100, coupled=True, t_end=8.0, mass="lumped"):
     return r.time, r.displacement["tip"][:, 0], r
 
 
+def warm_up(n=100):
+    """Both bars on ``n`` elements to t = 0.5, untimed: numba compiles the
+    kernels of a run (or loads them from its cache) on their first call."""
+    for coupled in (True, False):
+        run(n, coupled, t_end=0.5)
+
+
 def main(n=100, out=".", plot=True):
+    """Both bars on ``n`` elements to t = 8 L/c; returns the printed summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    warm_up(n)
     tc, uc, rc = run(n, coupled=True)
     tf, uf, rf = run(n, coupled=False)
     first = tc < 3.0
@@ -84,15 +100,16 @@ def main(n=100, out=".", plot=True):
         ax.set_ylabel("u(L, t) E / (2 sigma L)")
         ax.legend(loc="upper right", fontsize=8)
         fig.tight_layout()
-        fig.savefig(Path(out) / "wave_bar.png", dpi=120)
+        fig.savefig(out / "wave_bar.png", dpi=120)
         plt.close(fig)
     return summary
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=100)
-    ap.add_argument("--out", default=".")
+    ap.add_argument("--n", type=int, default=100, help="elements")
+    ap.add_argument("--quick", action="store_true", help="50 elements")
+    ap.add_argument("--out", default=".", help="output folder (created if missing)")
     args = ap.parse_args()
-    s = main(args.n, args.out)
+    s = main(50 if args.quick else args.n, args.out)
     (Path(args.out) / "wave_bar.json").write_text(json.dumps(s, indent=1))

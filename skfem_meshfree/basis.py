@@ -129,7 +129,7 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         2 (the default, see docs/method.md) also integrates the quadratics of
         n = 2 exactly; 1, the midpoint rule, is cheaper with the same energy
         errors for n = 1 but larger L2 errors on graded meshes and larger
-        energy errors for n = 2 (README, "Integration").  1D cells have
+        energy errors for n = 2 (docs/integration.md).  1D cells have
         points, 3D faces always get 2 x 2.
     support_shape : {"isotropic", "directional"}
         ``"isotropic"`` (default): :math:`a_I = c\,h_I`, :math:`h_I` the
@@ -142,7 +142,7 @@ class MeshfreeBasis(PointEvaluation, LayoutBasis):
         isotropic on uniform square grids; on triangles split from a grid the
         radii are the steps, not the diagonal; on rotated cells the edges'
         projections.  A :class:`SupportOverlapWarning` says when the supports
-        make the stiffness nearly singular (README, "Scale").
+        make the stiffness nearly singular (docs/static.md, "Support shape").
 
     Raises
     ------

@@ -10,7 +10,8 @@ and are dropped by the assembly).
 
 On a uniform grid the union over a cell's points is no larger than what one
 point sees (for Q1 cells and ``c = 2`` both are 4 per direction), so the
-layout adds little work; see the README for the cost model.
+layout adds little work (figures: docs/integration.md, "Cost of the
+smoothed schemes").
 
 - :class:`CellLayout`: the layout of one basis (read-only), what ``asm``, the
   fast path (:mod:`.assembly`) and :meth:`PointTable.from_layout

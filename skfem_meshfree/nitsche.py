@@ -52,7 +52,7 @@ def _beta(beta):
     if not np.isfinite(b) or b <= 0:
         raise ValueError(f"beta={beta!r}: the Nitsche penalty must be a positive number "
                          f"above the basis' inverse-inequality constant (default {BETA:g}; "
-                         "10-1000 work, README); beta <= 0 makes the system indefinite.")
+                         "10-1000 work, docs/static.md); beta <= 0 makes the system indefinite.")
     return b
 
 

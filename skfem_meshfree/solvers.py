@@ -56,8 +56,9 @@ def _pyamg():
     try:
         import pyamg
     except ImportError:
-        raise ImportError("solver('amg') needs pyamg: pip install 'skfem-meshfree[amg]' "
-                          "(or pip install pyamg), or use solver('direct').") from None
+        raise ImportError("solver('amg') needs pyamg: pip install pyamg (or, in a source "
+                          "checkout, pip install \".[amg]\"), or use "
+                          "solver('direct').") from None
     return pyamg
 
 
@@ -160,8 +161,8 @@ def _auto_method(A, b, limit):
             method = "amg"
         except ImportError:
             logger.info("solver('auto'): pyamg is not installed, so %d unknowns "
-                        "go to the direct solver (pip install "
-                        "'skfem-meshfree[amg]' for AMG-CG)", A.shape[0])
+                        "go to the direct solver (pip install pyamg for AMG-CG)",
+                        A.shape[0])
     logger.info("solver('auto'): %s for %d unknowns", method, A.shape[0])
     return method
 

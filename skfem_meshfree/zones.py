@@ -419,6 +419,6 @@ class Zone:
                 "boundary, so values imposed on boundary nodes (condense, "
                 "condense_nodal) are not a consistent essential condition and a plain "
                 "skfem.FacetBasis misses part of a traction; use MeshfreeFacetBasis "
-                "and skfem_meshfree.nitsche (README, 'Essential boundary conditions').",
+                "and skfem_meshfree.nitsche (docs/static.md, 'Essential conditions').",
                 Order2BoundaryWarning))
         return out

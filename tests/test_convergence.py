@@ -5,7 +5,7 @@ refinements.  Measured: Poisson (8^2 ... 64^2 cells) L2 / energy rates: LBI
 2.01 / 2.27, SCNI 2.14 / 2.08, FE/LBI 2.10 / 1.13 (with 1 point per sub-cell
 side, ``segment_points=1``: 2.04 / 2.33, 2.19 / 2.08, 2.13 / 1.13).  Timoshenko beam
 (64 x 16 ... 512 x 128 cells) and plate with a hole in the slow tests; the
-README has the figures.
+figures are in docs/integration.md.
 """
 import numpy as np
 import pytest

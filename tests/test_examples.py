@@ -1,4 +1,6 @@
 """The examples run and give what they claim."""
+import json
+
 import numpy as np
 
 from .helpers import EXAMPLES
@@ -50,3 +52,33 @@ def test_patch_test_example(tmp_path):
     assert 1e-7 < err["gauss", "fe"] < 1e-3
     assert all(err[s, "interface"] > 1e-5 for s in ("gauss", "scni", "lbi"))
     assert (tmp_path / "patch_test.png").stat().st_size > 0
+
+
+def test_examples_write_into_the_current_folder_by_default(tmp_path, monkeypatch):
+    """Without --out an example writes into the current folder."""
+    monkeypatch.chdir(tmp_path)
+    coupled, _ = load("quickstart").main(["--nr", "4", "--nt", "4"])
+    assert coupled["ndofs"] == 2 * 5 * 5
+    assert (tmp_path / "quickstart.vtu").stat().st_size > 0
+    assert (tmp_path / "quickstart.png").stat().st_size > 0
+
+
+def test_stability_quick(tmp_path):
+    """examples/stability.py --quick (11 x 11 nodes, n = 1, c = 1.5) into a new
+    folder: LBI has the three rigid modes alone and its ten lowest eigenvalues
+    within 3% of the reference; SCNI the three rigid modes and 35 spurious
+    low-energy modes, the lowest at 0.345 of the reference; the table has no
+    heading (the docs include it in a page)."""
+    out = tmp_path / "new" / "folder"
+    rows = load("stability").main(["--quick", "--out", str(out)])
+    stored = json.loads((out / "stability.json").read_text())
+    assert stored == rows and len(rows) == 2
+    lbi, scni = (next(r for r in rows if r["scheme"] == s) for s in ("lbi", "scni"))
+    for r in rows:
+        assert (r["n"], r["order"], r["support"], r["zero_eigenvalues"]) == (11, 1, 1.5, 3)
+    assert lbi["spurious_modes"] == 0 and 0.97 <= lbi["ratio_min"] <= lbi["ratio_max"] <= 1.0
+    assert scni["spurious_modes"] == 35 and abs(scni["ratio_min"] - 0.345) < 0.005
+    md = (out / "stability.md").read_text().splitlines()
+    assert md[0].startswith("| nodes |") and not any(line.startswith("#") for line in md)
+    assert len(md) == 2 + len(rows) and "| 11x11 | 1 | 1.5 | scni | 3 |" in md[3]
+    assert (out / "scni_spurious_mode.png").stat().st_size > 0

@@ -1,9 +1,20 @@
 """The explicit-dynamics examples run and give what they claim (quick sizes)."""
+import json
+import runpy
+import sys
+
 import meshio
 import numpy as np
 import pytest
 
-from .helpers import load_example
+from .helpers import EXAMPLES, load_example
+
+
+def run_command(monkeypatch, name, *args):
+    """``python examples/<name>.py *args``, in this process (numba's kernels
+    stay loaded between tests)."""
+    monkeypatch.setattr(sys, "argv", [f"{name}.py", *args])
+    runpy.run_path(str(EXAMPLES / f"{name}.py"), run_name="__main__")
 
 
 def test_wave_bar(tmp_path):
@@ -15,21 +26,44 @@ def test_wave_bar(tmp_path):
     assert (tmp_path / "wave_bar.png").exists()
 
 
-def test_plate_impact_quick(tmp_path):
-    """Quick impact: plastic flow at the wall, energy balanced, the stable step
-    re-estimated as the block deforms, an XDMF series ParaView can read."""
-    s, r = load_example("plate_impact").main(20, 5, 5e-6, out=tmp_path, progress=False)
+def test_wave_bar_quick_command(tmp_path, monkeypatch):
+    """python examples/wave_bar.py --quick --out DIR (50 elements, DIR created):
+    peak and period within 1.5% and 1.2% of the exact wave (measured 0.9888,
+    1.0088), the two bars within 2.5% of each other (measured 1.98%), the
+    energy balance below 5e-3 (4.2e-3), a wall time for each bar, the summary
+    and the figure."""
+    out = tmp_path / "new" / "folder"
+    run_command(monkeypatch, "wave_bar", "--quick", "--out", str(out))
+    s = json.loads((out / "wave_bar.json").read_text())
+    assert s["elements"] == 50
+    assert abs(s["peak / (2 sigma L / E)"] - 1) < 0.015
+    assert abs(s["period / (4 L / c)"] - 1) < 0.012
+    assert s["max |coupled - FE| / peak"] < 0.025
+    assert s["energy balance (after t = 0.5)"] < 5e-3
+    assert len(s["wall s (coupled, FE)"]) == 2 and min(s["wall s (coupled, FE)"]) > 0
+    assert (out / "wave_bar.png").stat().st_size > 0
+
+
+def test_plate_impact_quick(tmp_path, monkeypatch):
+    """python examples/plate_impact.py --quick --out DIR (20 x 5, 5 us): plastic
+    flow at the wall, energy balanced, the stable step re-estimated as the
+    block deforms, the summary, and an XDMF series ParaView can read."""
+    out = tmp_path / "new"
+    run_command(monkeypatch, "plate_impact", "--quick", "--out", str(out))
+    s = json.loads((out / "plate_impact.json").read_text())
+    assert s["elements"] == 100
     assert s["max effective plastic strain"] > 0.05
     assert s["max energy balance error"] < 5e-3
     assert s["final length mm"] < 20.0
     assert s["stable dt estimates"] > 1
-    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "plate_impact.xdmf")) as rd:
+    assert s["wall s"] > 0
+    with meshio.xdmf.TimeSeriesReader(str(out / "plate_impact.xdmf")) as rd:
         rd.read_points_cells()
         assert rd.num_steps > 10
         _, pd, cd = rd.read_data(rd.num_steps - 1)
     assert pd["displacement"].shape[1] == 3
     assert max(c.max() for c in cd["plastic_strain"]) > 0.05
-    assert (tmp_path / "plate_impact.png").exists()
+    assert (out / "plate_impact.png").stat().st_size > 0
 
 
 def test_readme_explicit_example_runs(tmp_path, monkeypatch):
@@ -98,7 +132,8 @@ def test_taylor_bar_quick(tmp_path):
     booked stays below 1e-3, the stable step is re-estimated as the end
     flattens, and the XDMF series and the PNG are written."""
     tb = load_example("taylor_bar")
-    out = tb.main((1,), ("fe", "coupled"), 20e-6, out=tmp_path, progress=False)
+    # no warm-up run (it changes no figure, only what the wall times hold)
+    out = tb.main((1,), ("fe", "coupled"), 20e-6, out=tmp_path, progress=False, warm=False)
     fe, co = out
     assert abs(co["final length mm"] / fe["final length mm"] - 1) < 0.01
     assert abs(co["face radius mm"] / fe["face radius mm"] - 1) < 0.02

@@ -87,7 +87,7 @@ def test_bad_arguments():
 
 def test_missing_pyamg_is_named(monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "pyamg", None)
-    with pytest.raises(ImportError, match=r"skfem-meshfree\[amg\]"):
+    with pytest.raises(ImportError, match=r"pip install pyamg"):
         solver("amg")
     K, f, D = poisson(n=9)
     A, b, x, I = skfem.condense(K, f, D=D)

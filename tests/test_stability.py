@@ -7,8 +7,8 @@ reference for every case (n = 1, c = 1.5, 2, 3; n = 2, c = 2.5, 3; 11 x 11 and
 but spurious low-energy modes: 35 (11 x 11) and 20 (21 x 21) at n = 1,
 c = 1.5, lowest ratio 0.35; 2-6 at c = 2-3 or n = 2, none at 21 x 21 with
 c = 3.  Scalar Laplacian, 21 x 21, c = 2: no eigenvalue below 0.9 pi^2 for
-Gauss, LBI *and* SCNI here (the method notes' SCNI prototype showed about 20; ours
-does not reproduce that, see the README).
+Gauss, LBI *and* SCNI here (a SCNI prototype elsewhere showed about 20; this one
+does not reproduce that, see docs/integration.md).
 """
 import numpy as np
 import pytest

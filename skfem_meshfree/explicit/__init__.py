@@ -2,7 +2,7 @@
 
 Total Lagrangian, Lagrangian kernels, central differences with the row-sum
 lumped mass; finite-strain materials; energies, stable step, ParaView output.
-See :class:`Model` and the README section "Explicit dynamics".
+See :class:`Model` and docs/explicit.md.
 
 The parts a step loop of one's own is made of: :class:`CentralDifference`
 (one step), :class:`State`, :class:`StepControl` and the ``ZoneForce`` of each

@@ -30,6 +30,7 @@ history (:attr:`Result.distortion <.record.Result>`).
 """
 import warnings
 
+import numba
 import numpy as np
 from scipy import sparse
 
@@ -89,7 +90,50 @@ def _det(J):
 def _cell_dets(x, t, D):
     """det J (ncells, npts) from vertex coordinates x (dim, nnodes), cells t
     (nverts, ncells) and the reference gradients D (npts, nverts, dim)."""
+    if x.shape[0] in (2, 3) and x.shape[0] == D.shape[2]:
+        return _cell_dets_loop(np.ascontiguousarray(x, dtype=np.float64),
+                               np.ascontiguousarray(t, dtype=np.int64),
+                               np.ascontiguousarray(D, dtype=np.float64))
     return _det(np.tensordot(x[:, t], D, axes=([1], [1])))  # J[i, cell, pt, j]
+
+
+@numba.njit(cache=True)
+def _cell_dets_loop(x, t, D):
+    """:func:`_cell_dets` in 2D and 3D, cell by cell."""
+    dim, nv, nc, npt = x.shape[0], t.shape[0], t.shape[1], D.shape[0]
+    out = np.empty((nc, npt))
+    xv = np.empty((nv, 3))
+    for c in range(nc):
+        for v in range(nv):
+            for i in range(dim):
+                xv[v, i] = x[i, t[v, c]]
+        for p in range(npt):
+            if dim == 2:
+                j00 = j01 = j10 = j11 = 0.0
+                for v in range(nv):
+                    d0, d1 = D[p, v, 0], D[p, v, 1]
+                    j00 += xv[v, 0] * d0
+                    j01 += xv[v, 0] * d1
+                    j10 += xv[v, 1] * d0
+                    j11 += xv[v, 1] * d1
+                out[c, p] = j00 * j11 - j01 * j10
+                continue
+            j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
+            for v in range(nv):
+                d0, d1, d2 = D[p, v, 0], D[p, v, 1], D[p, v, 2]
+                a, b, e = xv[v, 0], xv[v, 1], xv[v, 2]
+                j00 += a * d0
+                j01 += a * d1
+                j02 += a * d2
+                j10 += b * d0
+                j11 += b * d1
+                j12 += b * d2
+                j20 += e * d0
+                j21 += e * d1
+                j22 += e * d2
+            out[c, p] = (j00 * (j11 * j22 - j12 * j21) - j01 * (j10 * j22 - j12 * j20)
+                         + j02 * (j10 * j21 - j11 * j20))
+    return out
 
 
 def jacobians(x, t, elem, X):
@@ -131,8 +175,11 @@ def bernstein_bound(values):
     det J from its values (ncells, 27) at :func:`reference_lattice`\\ (hex, 3)
     (lexicographic, first coordinate slowest): a lower bound of det J over
     the cell (det J > 0 throughout where it is positive)."""
-    v = values.reshape(-1, 3, 3, 3)
-    c = np.einsum("ai,bj,ck,nijk->nabc", _BERNSTEIN_1D, _BERNSTEIN_1D, _BERNSTEIN_1D, v)
+    B = _BERNSTEIN_1D
+    c = values.reshape(-1, 3, 3, 3)
+    c = np.einsum("ai,nijk->najk", B, c)  # one axis at a time: 3 x 81 products a cell
+    c = np.einsum("bj,najk->nabk", B, c)
+    c = np.einsum("ck,nabk->nabc", B, c)
     return c.reshape(len(values), -1).min(axis=1)
 
 
@@ -196,8 +243,9 @@ class _MeshfreeCells:
     def measure(self, d):
         """det F (ncells, ns) at coefficients d (nnodes, dim)."""
         # one product per component (scipy's one-vector product is twice as fast
-        # as its many-vector one here)
-        g = np.stack([self.G @ d[:, i] for i in range(self.dim)], axis=-1)
+        # as its many-vector one, and as a numba loop over the rows, here)
+        G = self.G
+        g = np.stack([G @ d[:, i] for i in range(self.dim)], axis=-1)
         g = g.reshape(self.dim, -1, self.dim)  # [j, sample, i] = du_i/dX_j
         F = np.transpose(g, (2, 1, 0)) + np.eye(self.dim)[:, None, :]  # F[i, sample, j]
         return _det(F).reshape(-1, self.ns)

@@ -274,6 +274,12 @@ class TimeFunction:
 
     def _value(self, t, fail):
         v = self.f(t)
+        if type(v) is np.ndarray and v.dtype == np.float64 and v.shape in self.shapes:
+            if v.size <= 4:  # a tool's velocity, one number: cheaper than a ufunc
+                if all(map(math.isfinite, v.flat)):
+                    return v
+            elif np.isfinite(v).all():
+                return v
         try:
             a = np.asarray(v)
         except (TypeError, ValueError):  # ragged
@@ -285,7 +291,7 @@ class TimeFunction:
         if a.shape not in self.shapes:
             fail(f"{self.name} returned shape {a.shape} at t = {t:.6g} ({show(v)}); it must "
                  f"return {self.wants}.")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             fail(f"{self.name} returned a non-finite value at t = {t:.6g} ({show(v)}); it "
                  f"must return {self.wants}, finite.")
         return a

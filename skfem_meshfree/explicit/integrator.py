@@ -19,6 +19,7 @@ import numpy as np
 
 from .errors import SimulationError
 from .kinematics import prescribe_half
+from .step_kernels import lumped_accelerations, lumped_finish, prescribed_values
 from .zone_force import internal_force_into
 
 __all__ = ["CentralDifference", "work"]
@@ -49,6 +50,12 @@ class CentralDifference:
     energy : EnergyAccount
     monitor : bool
         Whether the force kernels also give each cell's frequency proxy.
+
+    Notes
+    -----
+    With the lumped mass :meth:`finish` is two compiled calls
+    (:mod:`.step_kernels`), the kinematic contacts' corrections between them;
+    with the consistent mass the same operations run in numpy.
     """
 
     def __init__(self, zone_forces, mass, fixed, prescribed, loads, contacts, energy,
@@ -62,6 +69,30 @@ class CentralDifference:
         self.zeros = np.zeros(fixed.shape)
         self.f_int_new = np.zeros(fixed.shape)
         self.f_ext_new = self.zeros
+        self.compiled = mass.kind == "lumped"
+        self._work = np.zeros(4)
+        self._is_velocity = np.array([pr.kind == "velocity" for pr in prescribed
+                                      for _ in range(len(pr.node))], dtype=np.bool_)
+        self._target = None  # the prescribed targets where none depends on time
+        if all(pr.constant for pr in prescribed):
+            self._target = self._targets(0.0, 0.0)
+
+    def _targets(self, t, dt):
+        """The prescribed flat DOFs' targets over [t, t + dt]: velocities at
+        the midpoint, displacements at the end (:func:`.step_kernels.prescribed_values`)."""
+        if not self.prescribed:
+            return np.zeros(0)
+        return np.ascontiguousarray(np.concatenate([
+            pr.at(t + 0.5 * dt) if pr.kind == "velocity" else pr.at(t + dt)
+            for pr in self.prescribed]), dtype=np.float64)
+
+    def prescribed_velocities(self, d, t, dt):
+        """The prescribed DOFs' velocities (nfix,) over [t, t + dt] from
+        coefficients d at t (as :func:`.kinematics.prescribe_half` sets them)."""
+        target = self._target if self._target is not None else self._targets(t, dt)
+        out = np.empty(len(self.fix))
+        prescribed_values(self.fix, self._is_velocity, target, d, dt, out)
+        return out
 
     def external_force(self, t):
         """The loads at time t (nnodes, dim)."""
@@ -142,6 +173,9 @@ class CentralDifference:
         t, d, fix, energy = state.t, state.d, self.fix, self.energy
         f_int, f_ext = self.f_int_new, self.f_ext_new
         f_contact = self.contact_force(d, t, dt_contact) if self.contacts else self.zeros
+        if self.compiled:
+            self._finish_compiled(state, dt_now, dt_next, full, f_int, f_ext, f_contact)
+            return
         a = self.accelerations(f_int, f_ext, f_contact)
         dt_mid = 0.5 * (dt_now + dt_next)
         v_half = state.v_half
@@ -164,6 +198,35 @@ class CentralDifference:
         if full:
             v = v_half + 0.5 * dt_now * a
             v.reshape(-1)[fix] = v_half.reshape(-1)[fix] + 0.5 * dt_now * a_prescribed
+            state.v = v
+        self.f_int_new, state.f_int = state.f_int, f_int
+        state.f_ext, state.f_contact, state.reactions = f_ext, f_contact, reactions
+        state.v_half, state.a, state.a_prescribed = v_half_new, a, a_prescribed
+
+    def _finish_compiled(self, state, dt_now, dt_next, full, f_int, f_ext, f_contact):
+        """:meth:`finish` after the contact forces, in one compiled call."""
+        t, energy, w = state.t, self.energy, self._work
+        loads, contacts = bool(self.loads), bool(self.contacts)
+        a = lumped_accelerations(f_int, f_ext, f_contact, self.mass.inverse(self.fixed),
+                                 loads, contacts)
+        if contacts:
+            self.correct(state.d, t, state.v_half, a, 0.5 * (dt_now + dt_next), dt_next,
+                         f_contact)
+        vp = self.prescribed_velocities(state.d, t, dt_next)
+        v_half_new, a_prescribed, reactions, v = lumped_finish(
+            a, f_int, f_ext, f_contact, self.mass.lumped, state.v_half, self.fix, vp,
+            state.f_int, state.f_ext, state.f_contact, state.reactions, state.increment,
+            dt_now, dt_next, loads, contacts, full, w)
+        if not np.isfinite(w[0]):
+            raise SimulationError(f"non-finite internal force at t = {t:.6g} "
+                                  f"(step {state.steps}).", time=t)
+        energy.internal += float(w[0])
+        energy.external += float(w[1])
+        if self.loads:
+            energy.external += float(w[2])
+        if self.contacts:
+            energy.contact += float(w[3])
+        if full:
             state.v = v
         self.f_int_new, state.f_int = state.f_int, f_int
         state.f_ext, state.f_contact, state.reactions = f_ext, f_contact, reactions

@@ -155,6 +155,11 @@ class Prescribed:
                                   f"DOFs; give {wants}.")
         self._const = np.broadcast_to(finite(self.name, a), self.node.shape)
 
+    @property
+    def constant(self):
+        """Whether the values do not depend on time."""
+        return self._f is None
+
     def at(self, t):
         """The prescribed values at time t, shape ``node.shape`` (a function
         returning a bad value stops the run: :class:`~.errors.SimulationError`)."""

@@ -106,11 +106,6 @@ class Model:
         body has no mass or stiffness there), and are refused where leaving
         them out cuts the body into more pieces than the mesh has.
 
-    The arguments are checked by :mod:`.inputs`, the zones together by
-    :mod:`.model_checks`: two bases sharing an element, tangled, folded or
-    zero-size FE elements are refused; nodes of the zones at one place (an
-    unmerged seam) give an :class:`~skfem_meshfree.errors.UnmergedNodesWarning`.
-
     Attributes
     ----------
     zone_forces : list of ZoneForce
@@ -121,6 +116,13 @@ class Model:
     state : State
         ``t``, ``d``, ``vel`` are its ``t``, ``d``, ``v``.
     energy : EnergyAccount
+
+    Notes
+    -----
+    The arguments are checked by :mod:`.inputs`, the zones together by
+    :mod:`.model_checks`: two bases sharing an element, tangled, folded or
+    zero-size FE elements are refused; nodes of the zones at one place (an
+    unmerged seam) give an :class:`~skfem_meshfree.errors.UnmergedNodesWarning`.
     """
 
     def __init__(self, bases, material, density, mass="lumped", fbar=None, mass_scale=1.0,
@@ -214,6 +216,8 @@ class Model:
             ``dofs``), or a function of time returning either (checked at
             every call: finite, of one of those shapes).
 
+        Notes
+        -----
         A DOF listed twice is taken once where the value is one number (and
         refused where the values are per DOF); a DOF that an earlier call
         prescribes is left out where that call gives it the same constant

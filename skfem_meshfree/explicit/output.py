@@ -1,7 +1,8 @@
 """Output of explicit runs with meshio, written as the run goes.
 
 - ``*.xdmf``: an XDMF time series (meshio's ``TimeSeriesWriter``; HDF5 data
-  with h5py installed, inline XML otherwise).  After every frame the HDF5
+  in ``<name>.h5`` beside the index with h5py installed, inline XML
+  otherwise).  After every frame the HDF5
   data is flushed and the XDMF index rewritten (to a temporary file, then
   renamed over the old one), so the frames written stay readable even if the
   process is killed.
@@ -63,7 +64,12 @@ class OutputWriter:
             except ImportError:
                 fmt = "XML"
             self._w = meshio.xdmf.TimeSeriesWriter(str(self.path), data_format=fmt)
-            self._w.__enter__()
+            if fmt == "HDF":  # beside the index, where readers look for it (meshio's
+                import h5py  # own __enter__ puts it in the working folder)
+                self._w.h5_filename = str(self.path.with_suffix(".h5"))
+                self._w.h5_file = h5py.File(self._w.h5_filename, "w")
+            else:
+                self._w.__enter__()
             self._w.write_points_cells(self.points, self.cells)
             self._write_index()
         elif self.path.suffix == ".pvd":

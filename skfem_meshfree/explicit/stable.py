@@ -137,6 +137,15 @@ def lanczos_max(apply_K, mass_apply, mass_solve, v0, maxiter=40, tol=1e-3):
     return theta + rho, vec, {"theta": theta, "rho": rho, "iterations": k}
 
 
+@numba.njit(cache=True)
+def _max_product(k, om):
+    """``max(k * om)``, 0 for empty arrays (the proxies are >= 0)."""
+    top = 0.0
+    for i in range(len(k)):
+        top = max(top, k[i] * om[i])
+    return top
+
+
 class StepFollower:
     r"""The stable step between Lanczos estimates (:func:`.run.run`).
 
@@ -183,8 +192,9 @@ class StepFollower:
         """Predicted stable step over the last estimate (<= 1)."""
         if not self.monitor or self.kappa is None:
             return 1.0
-        R = max(float((k * om).max()) if len(om) else 0.0
-                for k, om in zip(self.kappa, omegas))
+        R = 0.0
+        for k, om in zip(self.kappa, omegas):
+            R = max(R, _max_product(k, om))
         return 1.0 / np.sqrt(R) if R > 1.0 else 1.0
 
     def focus(self, omegas, t, cells, nnodes):

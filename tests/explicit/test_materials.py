@@ -149,3 +149,61 @@ def test_closed_form_eigen_against_eigh(case):
         assert np.abs(Q @ np.diag(lam) @ Q.T - a).max() <= 1e-12 * scale
         assert np.abs(Q.T @ Q - np.eye(3)).max() <= 1e-12
 
+
+
+def test_radial_return_against_the_direct_formulas():
+    """radial_return (one division) gives box 14.3's return: dg = (q - sy) /
+    (3 mu + H), factor 1 - 3 mu dg / q, the Kirchhoff deviator 2 mu fac d on
+    the yield surface (1e-13); an elastic point and probe: factor 1, dg 0."""
+    from skfem_meshfree.explicit.materials import principal_return
+    from skfem_meshfree.explicit.materials.j2 import radial_return
+    mu, sy0, H, ep = 2.6e4, 60.0, 500.0, 0.01
+    e = np.array([4e-3, -1e-3, -2.5e-3])
+    tr, d0, d1, d2, q, fac, dg = radial_return(*e, ep, mu, sy0, H, False)
+    dev = e - e.sum() / 3
+    q_direct = 2 * mu * np.sqrt(1.5 * (dev * dev).sum())
+    sy = sy0 + H * ep
+    dg_direct = (q_direct - sy) / (3 * mu + H)
+    assert abs(tr - e.sum()) < 1e-18
+    np.testing.assert_allclose([d0, d1, d2], dev, rtol=0, atol=1e-18)
+    assert abs(q - q_direct) < 1e-13 * q_direct
+    assert abs(dg - dg_direct) < 1e-13 * dg_direct
+    assert abs(fac - (1 - 3 * mu * dg_direct / q_direct)) < 1e-13
+    assert abs(fac * q - (sy + H * dg)) < 1e-13 * sy  # on the hardened yield surface
+    t0, t1, t2, tr2, q2, yielded, dg2 = principal_return(*e, ep, mu, sy0, H, False)
+    assert yielded and dg2 == dg and q2 == q * fac
+    np.testing.assert_array_equal([t0, t1, t2], 2 * mu * fac * np.array([d0, d1, d2]))
+    for small, probe in ((1e-4, False), (1.0, True)):
+        out = radial_return(*(small * e), ep, mu, sy0, H, probe)
+        assert out[5] == 1.0 and out[6] == 0.0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_scalar_j2_update_probe_and_elastic_leave_history_bitwise(dim):
+    """The scalar J2 updates write the history back in one place: a probe of
+    a plastic state, and an elastic step, leave every bit of it as it was; a
+    plastic step moves it, with det Cp^-1 = 1 (1e-12)."""
+    from skfem_meshfree.explicit.materials import plane_stress_update, solid_stress_update
+    mat = J2Plasticity(**STEEL, yield_stress=SY, hardening=1000.0)
+    prm = mat.params()
+    F = np.array([[1.01, 0.004, 0.0], [-0.002, 0.992, 0.0], [0.0, 0.0, 1.0]])
+    if dim == 3:
+        F[2, 2], F[0, 2], F[2, 1] = 0.997, 0.003, -0.001
+
+    def update(F, h, probe):
+        if dim == 2:
+            return plane_stress_update(mat.kind, prm, F[0, 0], F[0, 1], F[1, 0], F[1, 1], h,
+                                       0, probe)
+        return solid_stress_update(mat.kind, prm, *F.ravel(), np.linalg.det(F), h, 0, probe)
+
+    h = initial_history(1)
+    update(F, h, False)  # plastic
+    assert h[0, 6] > 0
+    C = np.array([[h[0, 0], h[0, 3], h[0, 5]], [h[0, 3], h[0, 1], h[0, 4]],
+                  [h[0, 5], h[0, 4], h[0, 2]]])
+    assert abs(np.linalg.det(C) - 1.0) < 1e-12
+    before = h.copy()
+    update(1.001 * F, h, True)  # probe, past the yield stress
+    np.testing.assert_array_equal(h, before)
+    update(np.eye(3) + 0.999 * (F - np.eye(3)), h, False)  # unloading: elastic
+    np.testing.assert_array_equal(h, before)

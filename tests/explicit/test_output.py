@@ -58,7 +58,7 @@ def test_a_killed_run_keeps_its_frames(tmp_path, suffix):
 
 def test_xdmf_index_before_close(tmp_path, monkeypatch):
     """Before close, after each frame, the XDMF file on disk lists every frame."""
-    monkeypatch.chdir(tmp_path)  # meshio puts the HDF5 file in the working folder
+    monkeypatch.chdir(tmp_path)
     m = _mesh()
     w = OutputWriter(tmp_path / "run.xdmf", m)
     for k in range(2):
@@ -113,3 +113,31 @@ def test_frames_mark_the_zones_and_the_particles(tmp_path, monkeypatch):
     assert np.array_equal(zone[m.subdomains["mf"]], np.ones(len(m.subdomains["mf"])))
     assert np.array_equal(np.flatnonzero(pd["particle"]), np.sort(mf.particles))
     assert len(mf.particles) > 0 and set(pd) == {"displacement", "velocity", "particle"}
+
+
+@pytest.mark.parametrize("fmt", ["HDF", "XML"])
+def test_xdmf_series_in_another_folder_reads_back(tmp_path, monkeypatch, fmt):
+    """``output="<folder>/run.xdmf"`` run from elsewhere: the series reads back
+    from any working folder, its HDF5 data beside the index (``<name>.h5``),
+    nothing left in the working folder; inline XML without h5py."""
+    if fmt == "HDF":
+        pytest.importorskip("h5py", reason='the HDF5 path needs h5py (pip install ".[hdf5]")')
+    else:
+        monkeypatch.setitem(sys.modules, "h5py", None)  # as if not installed
+    work, out = tmp_path / "work", tmp_path / "results"
+    work.mkdir()
+    out.mkdir()
+    monkeypatch.chdir(work)
+    m = _mesh()
+    w = OutputWriter(out / "run.xdmf", m)
+    for k in range(2):
+        w.write(float(k), {"displacement": np.full((m.nvertices, 2), float(k))}, {})
+    w.close()
+    assert list(work.iterdir()) == []
+    assert (out / "run.h5").exists() == (fmt == "HDF")
+    monkeypatch.chdir(tmp_path)
+    with meshio.xdmf.TimeSeriesReader(str(out / "run.xdmf")) as rd:
+        rd.read_points_cells()
+        assert rd.num_steps == 2
+        _, pd, _ = rd.read_data(1)
+    assert np.all(pd["displacement"][:, :2] == 1.0)

@@ -94,9 +94,10 @@ def test_taylor_bar_step_never_exceeds_stable_step(model):
     """Taylor bar, coarse level, 20 us (the impact, where the stable step falls
     from 0.094 to 0.057 us): every 10 steps a separate Lanczos estimate (40
     products, tol 1e-3, its own warm start) of the current state; the step in
-    use never exceeds 0.93 of it (safety 0.9; measured 0.900-0.904, the
-    previous every-10-steps edge-strain policy 0.964-0.994 over 80 us), with
-    fewer than 40 estimates (measured 15-16; previously 33-34)."""
+    use never exceeds 0.93 of it (safety 0.9; measured 0.900-0.904; a fixed
+    policy of an estimate every 10 steps from the edge strains gave
+    0.964-0.994 over 80 us), with fewer than 40 estimates (measured 15-16;
+    that fixed policy needs 33-34)."""
     from skfem_meshfree.explicit.record import Observer
     from skfem_meshfree.explicit.run import StepControl, run
     tb, (m, bases, md) = _taylor(model)

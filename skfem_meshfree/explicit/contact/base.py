@@ -17,6 +17,7 @@ import time as _time
 import warnings
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.sparse import csr_matrix
 
@@ -176,6 +177,36 @@ def nodal_rows(view, nodes):
     return rows[:, columns].tocsr(), columns
 
 
+@numba.njit(cache=True)
+def _rows_times(ptr, ind, val, d, columns):
+    """``A_c @ d[columns]`` of the csr rows (ptr, ind, val): each row's sum in
+    the order of its entries, as scipy's ``csr @ dense`` takes it."""
+    dim = d.shape[1]
+    out = np.zeros((len(ptr) - 1, dim))
+    for i in range(len(ptr) - 1):
+        for p in range(ptr[i], ptr[i + 1]):
+            a, j = val[p], columns[ind[p]]
+            for c in range(dim):
+                out[i, c] += a * d[j, c]
+    return out
+
+
+@numba.njit(cache=True)
+def _spread_rows(ptr, ind, val, fc, columns, f):
+    """``f[columns] += A_c^T @ fc`` with ``(ptr, ind, val)`` the csr of
+    :math:`A_c^T` (rows per column); each row's sum first, as scipy takes it."""
+    dim = fc.shape[1]
+    row = np.empty(dim)
+    for i in range(len(ptr) - 1):
+        row[:] = 0.0
+        for p in range(ptr[i], ptr[i + 1]):
+            a, j = val[p], ind[p]
+            for c in range(dim):
+                row[c] += a * fc[j, c]
+        for c in range(dim):
+            f[columns[i], c] += row[c]
+
+
 def timed(method):
     """Add the wall time of a method's calls to ``self.seconds``."""
     @functools.wraps(method)
@@ -263,9 +294,11 @@ class ContactMethod:
     def nodal(self, d):
         r"""Nodal values :math:`\hat u_c = A_c d` (nodes, dim) at the contact
         nodes of coefficients d (nnodes, dim): ``d[nodes]`` where all are FE-type."""
-        if self.nodal_rows is None:
+        rows = self.nodal_rows
+        if rows is None:
             return d[self.nodes]
-        return self.nodal_rows @ d[self.nodal_columns]
+        return _rows_times(rows.indptr, rows.indices, rows.data, np.asarray(d, np.float64),
+                           self.nodal_columns)
 
     def spread(self, fc, f):
         r"""Add nodal forces fc (nodes, dim) at the contact nodes to the forces
@@ -273,11 +306,15 @@ class ContactMethod:
         if self.nodal_rows is None:
             f[self.nodes] += fc
         else:
-            f[self.nodal_columns] += self._rows_t @ fc
+            rt = self._rows_t
+            _spread_rows(rt.indptr, rt.indices, rt.data, np.asarray(fc, np.float64),
+                         self.nodal_columns, f)
 
     def _positions(self, d):
         """The nodes' current positions (nodes, dim) for coefficients d."""
-        return self.mesh.p[:, self.nodes].T + self.nodal(d)
+        if getattr(self, "_reference", None) is None:
+            self._reference = np.ascontiguousarray(self.mesh.p[:, self.nodes].T)
+        return self._reference + self.nodal(d)
 
     @timed
     def force(self, d, t, dt, f):

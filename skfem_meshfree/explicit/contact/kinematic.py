@@ -32,10 +32,11 @@ forces break a condition beyond round-off, raises
 :class:`~skfem_meshfree.explicit.errors.SimulationError`.  With :math:`W`
 diagonal (FE-type nodes) it is the node-by-node formula above.
 """
+import numba
 import numpy as np
 
 from ..errors import SimulationError
-from .base import ContactMethod, stick_slip, timed
+from .base import ContactMethod, timed
 
 __all__ = ["KinematicContact", "coupled_correction", "velocity_coupling"]
 
@@ -101,23 +102,62 @@ class KinematicContact(ContactMethod):
             f[cols] += fa
             a[cols] += fa * im
         elif on.any():
-            im = inv_mass[nodes[on]]  # (non, dim): 1/m on free DOFs, 0 on fixed
-            no = n[on]
-            nf2 = np.sum(no * no * im, axis=1)  # |n_f|^2 / m
-            ok = nf2 > 0
-            lam = np.where(ok, -g[on] / (dt_mid * dt * np.where(ok, nf2, 1.0)), 0.0)
-            fn = lam[:, None] * no
-            if self.mu > 0:
-                # the tangential slip over the step after the normal correction
-                vrel = v_trial[on] + dt_mid * fn * im - vt
-                vtan = vrel - np.sum(vrel * no, axis=1)[:, None] * no
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ft = -np.where(im > 0, vtan / (dt_mid * im), 0.0)
-                fn = fn + stick_slip(ft, no, self.mu * lam)
-            fc[on] = fn
-            f[nodes] += fc
-            a[nodes] += fc * inv_mass[nodes]
+            fc = nodal_correction(np.ascontiguousarray(g), np.ascontiguousarray(n), v_trial,
+                                  vt, inv_mass, nodes, self.mu, dt_mid, dt, f, a)
         self.force_on_tool = self.force_on_tool - fc.sum(axis=0)
+
+
+@numba.njit(cache=True)
+def nodal_correction(g, n, v_trial, vt, inv_mass, nodes, mu, dt_mid, dt, f, a):
+    r"""The kinematic correction of FE-type nodes, node by node (module doc):
+    where the predicted gap g < 0 the normal force
+    :math:`\lambda n`, :math:`\lambda = -g / (\Delta t_{1/2} \Delta t |n_f|^2 / m)`,
+    and with friction ``mu`` the force that stops the tangential slip over the
+    step, capped at :math:`\mu \lambda` (:func:`.base.stick_slip`).  Added to f
+    and, through ``inv_mass`` (nnodes, dim; 0 on fixed DOFs), to a at ``nodes``;
+    returns the nodal forces (len(nodes), dim).  ``v_trial`` are the nodes'
+    trial velocities, ``vt`` the tool's."""
+    nc, dim = n.shape
+    fc = np.zeros((nc, dim))
+    fn = np.empty(dim)
+    ft = np.empty(dim)
+    for i in range(nc):
+        if not g[i] < 0:
+            continue
+        node = nodes[i]
+        nf2 = 0.0
+        for c in range(dim):
+            nf2 += n[i, c] * n[i, c] * inv_mass[node, c]  # |n_f|^2 / m
+        lam = -g[i] / (dt_mid * dt * nf2) if nf2 > 0 else 0.0
+        for c in range(dim):
+            fn[c] = lam * n[i, c]
+        if mu > 0:
+            # the tangential slip over the step after the normal correction
+            vn = 0.0
+            for c in range(dim):
+                ft[c] = v_trial[i, c] + dt_mid * fn[c] * inv_mass[node, c] - vt[c]
+                vn += ft[c] * n[i, c]
+            for c in range(dim):
+                im = inv_mass[node, c]
+                ft[c] = -((ft[c] - vn * n[i, c]) / (dt_mid * im)) if im > 0 else -0.0
+            tn = 0.0
+            for c in range(dim):
+                tn += ft[c] * n[i, c]
+            mag2 = 0.0
+            for c in range(dim):
+                ft[c] -= tn * n[i, c]
+                mag2 += ft[c] * ft[c]
+            mag, lim = np.sqrt(mag2), mu * lam
+            if mag > lim:
+                for c in range(dim):
+                    ft[c] *= lim / mag
+            for c in range(dim):
+                fn[c] = fn[c] + ft[c]
+        for c in range(dim):
+            fc[i, c] = fn[c]
+            f[node, c] += fn[c]
+            a[node, c] += fn[c] * inv_mass[node, c]
+    return fc
 
 
 def velocity_coupling(rows, inv_mass):

@@ -95,7 +95,7 @@ class SegmentContact(ContactMethod):
         """Whether a node's spring has grown by more than ``tol`` since the
         last :meth:`estimated` (the springs follow the facets' current
         lengths)."""
-        return bool(np.any(self.k > (1.0 + tol) * self.k_estimated))
+        return _grown(self.k, self.k_estimated, 1.0 + tol)
 
     def _points(self, x):
         return _facet_points(x, self.facet_nodes, self.facet_functions)
@@ -125,8 +125,8 @@ class SegmentContact(ContactMethod):
         # the gauge: the Gauss points' penetration over their facet's size and
         # the nodes', the nodes of facets that carry pressure
         gn, _ = self.tool.gap(x)
-        self.touching = int(touched.sum())
-        self.penetration = float(max(pq, (np.maximum(-gn, 0.0) / self.h).max()))
+        self.touching = int(np.count_nonzero(touched))
+        self.penetration = max(float(pq), _worst_over(gn, self.h))
         self.max_penetration = max(self.max_penetration, self.penetration)
         return fc
 
@@ -143,6 +143,24 @@ def _warn_order(view, mesh, bf):
                 "functions need not vanish on its boundary (they do for order 1): the "
                 "contact sees the FE interpolation, not the body's surface there.",
                 b.order)
+
+
+@numba.njit(cache=True)
+def _grown(k, k_estimated, factor):
+    """Whether some ``k[i] > factor * k_estimated[i]``."""
+    for i in range(len(k)):
+        if k[i] > factor * k_estimated[i]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _worst_over(g, h):
+    """The largest ``max(-g, 0) / h``."""
+    worst = 0.0
+    for i in range(len(g)):
+        worst = max(worst, max(-g[i], 0.0) / h[i])
+    return worst
 
 
 @numba.njit(cache=True)

@@ -4,6 +4,7 @@ A tool's :meth:`RigidTool.gap` is its whole contract: for current points x
 (npts, dim) the signed distance g (npts,; negative: penetration) and the unit
 normals n (npts, dim) pointing out of the tool.
 """
+import numba
 import numpy as np
 
 from ...errors import InputValueError
@@ -28,6 +29,27 @@ def _radial_gap(r, radius):
     """Distance beyond ``radius`` and unit direction of the vectors r (npts, dim)."""
     dist = np.linalg.norm(r, axis=1)
     return dist - radius, r / np.where(dist > 0, dist, 1.0)[:, None]
+
+
+@numba.njit(cache=True)
+def _round_gap(x, center, radius):
+    """:func:`_radial_gap` of ``x - center`` for points x (npts, dim), in
+    one pass (the same operations)."""
+    npts, dim = x.shape
+    g = np.empty(npts)
+    n = np.empty((npts, dim))
+    for i in range(npts):
+        s = 0.0
+        for c in range(dim):
+            r = x[i, c] - center[c]
+            n[i, c] = r
+            s += r * r
+        dist = np.sqrt(s)
+        g[i] = dist - radius
+        inv = dist if dist > 0 else 1.0
+        for c in range(dim):
+            n[i, c] = n[i, c] / inv
+    return g, n
 
 
 class RigidTool:
@@ -98,7 +120,10 @@ class _Round(RigidTool):
         super().__init__(velocity)
 
     def gap(self, x):
-        return _radial_gap(x - self.position(), self.radius)
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.dim:
+            return _radial_gap(x - self.position(), self.radius)
+        return _round_gap(x, self.position(), float(self.radius))
 
 
 class RigidCircle(_Round):

@@ -1,7 +1,13 @@
 r"""The fused internal force in any dimension, with 3 x 3 arrays per point
 (the 1D path; 2D and 3D have scalar kernels, :mod:`.plane`, :mod:`.solid`),
 and the point tables of the kernels (:func:`gamma_table`,
-:func:`deformation_gradients`)."""
+:func:`deformation_gradients`).
+
+numba's disk cache keys a kernel by the source of its own file: the kernels
+here and in :mod:`.plane` and :mod:`.solid` inline the point updates of
+:mod:`~skfem_meshfree.explicit.materials`, so a change there is compiled only
+where the kernel's file changes too, or with its cache files removed
+(``__pycache__/*.nbi``, ``*.nbc``)."""
 import math
 
 import numba
@@ -109,7 +115,7 @@ def _scatter_cell(ptr, nodes, grad, dx, nq, e, dim, Pq, f):
                 f[n, c] += acc * w
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def internal_force(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe, f,
                    gamma=None, omega=None):
     """Add the internal force of one point table to ``f`` (nnodes, dim).

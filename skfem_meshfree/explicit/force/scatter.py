@@ -3,8 +3,9 @@ r"""The scatter :math:`f_J \mathrel{+}= \sum_g (P_g dx_g) \nabla\Psi_J(X_g)` (eq
 By points, or by nodes over the transposed table (:func:`node_table`: each
 node's entries in ascending order, so every :math:`f_J` sums the same terms in
 the same order: the same bits), in ranges of nodes that threads write apart.
-The 3D scatters use fused multiply-adds (``fastmath`` contract only: no
-reassociation), as :func:`~.solid.solid_stresses`.
+The scatters use fused multiply-adds (``fastmath`` contract only: no
+reassociation), as :func:`~.plane.plane_stresses` and
+:func:`~.solid.solid_stresses`.
 """
 import numba
 import numpy as np
@@ -12,10 +13,10 @@ import numpy as np
 from ..._csr import counting_sort
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
 def scatter_forces(Pw, ptr, nodes, grad, f):
     """2D scatter by points: ``f[n] += Pw[g] . grad[p]`` for the entries ``p``
-    of every point ``g`` in order."""
+    of every point ``g`` in order (fused multiply-adds)."""
     for g in range(len(ptr) - 1):
         p00, p01, p10, p11 = Pw[g, 0], Pw[g, 1], Pw[g, 2], Pw[g, 3]
         for p in range(ptr[g], ptr[g + 1]):
@@ -25,7 +26,7 @@ def scatter_forces(Pw, ptr, nodes, grad, f):
             f[n, 1] += p10 * gx + p11 * gy
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
 def scatter_forces_nodes(Pw, tptr, tent, tpt, grad, f, n0, n1):
     """2D scatter by nodes ``n0 <= n < n1`` (:func:`node_table`)."""
     for n in range(n0, n1):

@@ -120,15 +120,15 @@ def solid_stress_update(kind, prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, 
     """:func:`point_stress` in 3D with scalars: ``F`` row-major, determinant
     ``J``.  Returns the first Piola stress (9 values, row-major) and the von
     Mises stress; ``hist[g]`` is updated unless ``probe``."""
-    if kind == J2:
-        return _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g,
-                         probe)
     if kind == LINEAR:
         return linear_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22)
     if kind == SVK:
         return svk_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J)
     if kind == NEOHOOKE:
         return neohooke_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J)
+    if kind == J2:
+        return _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g,
+                         probe)
     raise ValueError("unknown material law id (check_law refuses it)")
 
 

@@ -44,12 +44,13 @@ class NeoHookean(Material):
 @numba.njit(cache=True, inline="always")
 def _cauchy_von_mises(P, F, J, W):
     """Von Mises stress of :math:`\\sigma = P F^T / J` (4); ``W`` is scratch."""
+    iJ = 1.0 / J
     for i in range(3):
         for j in range(3):
             c = 0.0
             for k in range(3):
                 c += P[i, k] * F[j, k]
-            W[i, j] = c / J
+            W[i, j] = c * iJ
     return _von_mises(W)
 
 
@@ -102,10 +103,11 @@ def neohooke_point(prm, F, J, P, W):
 @numba.njit(cache=True, inline="always")
 def _plane_out(p00, p01, p10, p11, p33, a, b, c, d, J):
     """``(P00, P01, P10, P11, von Mises)`` with the Cauchy stress (4)."""
-    sxx = (p00 * a + p01 * b) / J
-    syy = (p10 * c + p11 * d) / J
-    sxy = (p00 * c + p01 * d) / J
-    return p00, p01, p10, p11, _vm4(sxx, syy, p33 / J, sxy)
+    iJ = 1.0 / J
+    sxx = (p00 * a + p01 * b) * iJ
+    syy = (p10 * c + p11 * d) * iJ
+    sxy = (p00 * c + p01 * d) * iJ
+    return p00, p01, p10, p11, _vm4(sxx, syy, p33 * iJ, sxy)
 
 
 @numba.njit(cache=True, inline="always")

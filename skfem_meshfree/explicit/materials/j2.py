@@ -5,8 +5,9 @@ logarithmic elastic stretches, radial return on the deviatoric Kirchhoff
 stress, exponential update of :math:`b^e` (Simo 1992; de Souza Neto, Peric,
 Owen, box 14.3); perfect plasticity or linear isotropic hardening.  History
 per point: :math:`C_p^{-1}` (6 components) and the effective plastic strain.
-The return (:func:`principal_return`) is shared by the generic (:func:`_j2`),
-plane-strain (:func:`_j2_plane`) and 3D (:func:`_j2_solid`) updates.
+The return (:func:`radial_return`) is shared by the generic (:func:`_j2`,
+through :func:`principal_return`), plane-strain (:func:`_j2_plane`) and 3D
+(:func:`_j2_solid`) updates.
 """
 import math
 
@@ -14,7 +15,7 @@ import numba
 import numpy as np
 
 from .base import J2, Material, Range
-from .tensor3 import _matmul3, cofactor, inv_transpose, sym_eig3, sym_eig3_closed
+from .tensor3 import THIRD, _matmul3, cofactor, inv_transpose, sym_eig3, sym_eig3_closed
 
 
 class J2Plasticity(Material):
@@ -49,24 +50,38 @@ class J2Plasticity(Material):
 
 
 @numba.njit(cache=True, inline="always")
+def radial_return(e0, e1, e2, ep, mu, sy0, H, probe):
+    r"""The radial return of J2 on the principal logarithmic elastic strains
+    (box 14.3) with one division: the volumetric strain ``tr``, the
+    deviatoric strains ``d0, d1, d2`` (trial), the trial von Mises measure
+    ``q`` (Kirchhoff), the return factor ``fac`` (1.0 where the point stays
+    elastic or ``probe``) and the plastic strain increment ``dg``.  After the
+    return the deviatoric Kirchhoff stresses are :math:`2\mu\, fac\, d_i`,
+    their measure :math:`fac\, q`, and the elastic strains :math:`tr/3 +
+    fac\, d_i` (no division by :math:`2\mu`); linear hardening ``H``, yield
+    stress ``sy0 + H ep``."""
+    tr = e0 + e1 + e2
+    m = tr * THIRD
+    d0, d1, d2 = e0 - m, e1 - m, e2 - m
+    q = 2.0 * mu * math.sqrt(1.5 * (d0 * d0 + d1 * d1 + d2 * d2))
+    sy = sy0 + H * ep
+    if q > sy and not probe:
+        z = (q - sy) / ((3.0 * mu + H) * q)  # dg / q
+        return tr, d0, d1, d2, q, 1.0 - 3.0 * mu * z, z * q
+    return tr, d0, d1, d2, q, 1.0, 0.0
+
+
+@numba.njit(cache=True, inline="always")
 def principal_return(e0, e1, e2, ep, mu, sy0, H, probe):
     """The radial return of J2 on the principal logarithmic elastic strains
     (box 14.3): the deviatoric principal Kirchhoff stresses ``t0, t1, t2`` and
     their von Mises measure ``q`` after the return, the volumetric strain ``tr``,
     whether the point yielded and the plastic strain increment ``dg`` (0 if not;
     linear hardening ``H``, yield stress ``sy0 + H ep``; ``probe``: elastic).
-    One function for the generic, plane-strain and 3D scalar updates."""
-    tr = e0 + e1 + e2
-    t0 = 2.0 * mu * (e0 - tr / 3.0)
-    t1 = 2.0 * mu * (e1 - tr / 3.0)
-    t2 = 2.0 * mu * (e2 - tr / 3.0)
-    q = math.sqrt(1.5 * (t0 * t0 + t1 * t1 + t2 * t2))
-    sy = sy0 + H * ep
-    if q > sy and not probe:
-        dg = (q - sy) / (3.0 * mu + H)
-        fac = 1.0 - 3.0 * mu * dg / q
-        return t0 * fac, t1 * fac, t2 * fac, tr, q * fac, True, dg
-    return t0, t1, t2, tr, q, False, 0.0
+    :func:`radial_return` in stresses (the generic update's form)."""
+    tr, d0, d1, d2, q, fac, dg = radial_return(e0, e1, e2, ep, mu, sy0, H, probe)
+    k = 2.0 * mu * fac
+    return k * d0, k * d1, k * d2, tr, q * fac, dg > 0.0, dg
 
 
 @numba.njit(cache=True)
@@ -110,7 +125,7 @@ def _j2(prm, F, J, hist, probe, P, S):
         hist[6], mu, sy0, H, probe)
     if yielded:
         for i in range(3):
-            e[i] = t[i] / (2.0 * mu) + tr / 3.0
+            e[i] = t[i] / (2.0 * mu) + tr * THIRD
         hist[6] += dg
         # b^e = sum exp(2 e_i) n_i n_i^T, then Cp^{-1} = F^{-1} b^e F^{-T}
         for i in range(3):
@@ -144,7 +159,9 @@ def _j2(prm, F, J, hist, probe, P, S):
 
 @numba.njit(cache=True, inline="always")
 def _j2_plane(prm, a, b, c, d, J, hist, g, probe):
-    """Plane-strain return map of :func:`_j2`, history ``hist[g]``."""
+    """Plane-strain return map of :func:`_j2`, history ``hist[g]`` (rewritten
+    with its own values where the point stays elastic or ``probe``): two
+    reciprocals (:math:`1/J`, :math:`1/r`) and the return's one division."""
     mu, K, sy0, H = prm[1], prm[2], prm[3], prm[4]
     cxx, cyy, czz, cxy = hist[g, 0], hist[g, 1], hist[g, 2], hist[g, 3]
     # b_trial = F Cp^{-1} F^T (in-plane block) and b_zz = Cp^{-1}_zz
@@ -157,42 +174,48 @@ def _j2_plane(prm, a, b, c, d, J, hist, g, probe):
     hd = 0.5 * (b00 - b11)
     r = math.sqrt(hd * hd + b01 * b01)
     if r > 0.0:
-        c2, s2 = hd / r, b01 / r
+        ir = 1.0 / r
+        c2, s2 = hd * ir, b01 * ir  # cos 2θ, sin 2θ
     else:
         c2, s2 = 1.0, 0.0
-    t1, t2, t3, tr, q, yielded, dg = principal_return(
+    tr, d1, d2, d3, q, fac, dg = radial_return(
         0.5 * math.log(mm + r), 0.5 * math.log(mm - r), 0.5 * math.log(czz), hist[g, 6],
         mu, sy0, H, probe)
-    if yielded:
-        hist[g, 6] += dg
-        x1 = math.exp(2.0 * (t1 / (2.0 * mu) + tr / 3.0))
-        x2 = math.exp(2.0 * (t2 / (2.0 * mu) + tr / 3.0))
-        x3 = math.exp(2.0 * (t3 / (2.0 * mu) + tr / 3.0))
+    iJ = 1.0 / J
+    ep = hist[g, 6]
+    if dg > 0.0:
+        ep += dg
+        m2 = 2.0 * tr * THIRD
+        f2 = 2.0 * fac
+        x1 = math.exp(m2 + f2 * d1)  # the new principal b^e
+        x2 = math.exp(m2 + f2 * d2)
+        czz = math.exp(m2 + f2 * d3)
         hm, hdd = 0.5 * (x1 + x2), 0.5 * (x1 - x2)
         n00, n01, n11 = hm + hdd * c2, hdd * s2, hm - hdd * c2  # new b^e
-        # Cp^{-1} = F^{-1} b^e F^{-T}, F^{-1} = [[d, -b], [-c, a]] / J
-        i00, i01, i10, i11 = d / J, -b / J, -c / J, a / J
-        u00, u01 = i00 * n00 + i01 * n01, i00 * n01 + i01 * n11
-        u10, u11 = i10 * n00 + i11 * n01, i10 * n01 + i11 * n11
-        hist[g, 0] = u00 * i00 + u01 * i01
-        hist[g, 1] = u10 * i10 + u11 * i11
-        hist[g, 3] = u00 * i10 + u01 * i11
-        hist[g, 2] = x3
+        # Cp^{-1} = F^{-1} b^e F^{-T} = A b^e A^T / J^2, A = [[d, -b], [-c, a]]
+        u00, u01 = d * n00 - b * n01, d * n01 - b * n11
+        u10, u11 = a * n01 - c * n00, a * n11 - c * n01
+        iJ2 = iJ * iJ
+        cxx = (u00 * d - u01 * b) * iJ2
+        cyy = (u11 * a - u10 * c) * iJ2
+        cxy = (u01 * a - u00 * c) * iJ2
+    # written back in one place, the values read where the point stays elastic:
+    # numba then counts no reference to hist per point
+    hist[g, 0], hist[g, 1], hist[g, 2], hist[g, 3], hist[g, 6] = cxx, cyy, czz, cxy, ep
+    k = 2.0 * mu * fac
     p = K * tr
-    tm, tdd = p + 0.5 * (t1 + t2), 0.5 * (t1 - t2)
+    tm, tdd = p + 0.5 * k * (d1 + d2), 0.5 * k * (d1 - d2)
     k00, k01, k11 = tm + tdd * c2, tdd * s2, tm - tdd * c2  # Kirchhoff, in-plane
     # P = tau F^{-T}, F^{-T} = [[d, -c], [-b, a]] / J
-    p00 = (k00 * d - k01 * b) / J
-    p01 = (-k00 * c + k01 * a) / J
-    p10 = (k01 * d - k11 * b) / J
-    p11 = (-k01 * c + k11 * a) / J
-    return p00, p01, p10, p11, q / J
+    return ((k00 * d - k01 * b) * iJ, (k01 * a - k00 * c) * iJ,
+            (k01 * d - k11 * b) * iJ, (k11 * a - k01 * c) * iJ, q * fac * iJ)
 
 
 @numba.njit(cache=True, inline="always")
 def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, probe):
     """3D return map of :func:`_j2` with scalars and :func:`sym_eig3_closed`,
-    history ``hist[g]``."""
+    history ``hist[g]`` (rewritten with its own values where the point stays
+    elastic or ``probe``)."""
     mu, K, sy0, H = prm[1], prm[2], prm[3], prm[4]
     cxx, cyy, czz = hist[g, 0], hist[g, 1], hist[g, 2]
     cxy, cyz, cxz = hist[g, 3], hist[g, 4], hist[g, 5]
@@ -214,7 +237,7 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
     b22 = w20 * f20 + w21 * f21 + w22 * f22
     (l0, l1, l2, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z) = sym_eig3_closed(
         b00, b11, b22, b01, b12, b02)
-    t0, t1, t2, tr, q, yielded, dg = principal_return(
+    tr, d0, d1, d2, q, fac, dg = radial_return(
         0.5 * math.log(l0), 0.5 * math.log(l1), 0.5 * math.log(l2), hist[g, 6], mu, sy0, H,
         probe)
     iJ = 1.0 / J
@@ -223,11 +246,14 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
     i00, i01, i02 = c00 * iJ, c01 * iJ, c02 * iJ  # F^{-T}
     i10, i11, i12 = c10 * iJ, c11 * iJ, c12 * iJ
     i20, i21, i22 = c20 * iJ, c21 * iJ, c22 * iJ
-    if yielded:
-        hist[g, 6] += dg
-        x0 = math.exp(2.0 * (t0 / (2.0 * mu) + tr / 3.0))
-        x1 = math.exp(2.0 * (t1 / (2.0 * mu) + tr / 3.0))
-        x2 = math.exp(2.0 * (t2 / (2.0 * mu) + tr / 3.0))
+    ep = hist[g, 6]
+    if dg > 0.0:
+        ep += dg
+        m2 = 2.0 * tr * THIRD
+        f2 = 2.0 * fac
+        x0 = math.exp(m2 + f2 * d0)
+        x1 = math.exp(m2 + f2 * d1)
+        x2 = math.exp(m2 + f2 * d2)
         # new b^e = sum x_k n_k n_k^T
         a00 = x0 * n0x * n0x + x1 * n1x * n1x + x2 * n2x * n2x
         a11 = x0 * n0y * n0y + x1 * n1y * n1y + x2 * n2y * n2y
@@ -245,14 +271,18 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
         g20 = a02 * i00 + a12 * i10 + a22 * i20
         g21 = a02 * i01 + a12 * i11 + a22 * i21
         g22 = a02 * i02 + a12 * i12 + a22 * i22
-        hist[g, 0] = i00 * g00 + i10 * g10 + i20 * g20
-        hist[g, 1] = i01 * g01 + i11 * g11 + i21 * g21
-        hist[g, 2] = i02 * g02 + i12 * g12 + i22 * g22
-        hist[g, 3] = i00 * g01 + i10 * g11 + i20 * g21
-        hist[g, 4] = i01 * g02 + i11 * g12 + i21 * g22
-        hist[g, 5] = i00 * g02 + i10 * g12 + i20 * g22
+        cxx = i00 * g00 + i10 * g10 + i20 * g20
+        cyy = i01 * g01 + i11 * g11 + i21 * g21
+        czz = i02 * g02 + i12 * g12 + i22 * g22
+        cxy = i00 * g01 + i10 * g11 + i20 * g21
+        cyz = i01 * g02 + i11 * g12 + i21 * g22
+        cxz = i00 * g02 + i10 * g12 + i20 * g22
+    # written back in one place (as _j2_plane)
+    hist[g, 0], hist[g, 1], hist[g, 2] = cxx, cyy, czz
+    hist[g, 3], hist[g, 4], hist[g, 5], hist[g, 6] = cxy, cyz, cxz, ep
     p = K * tr
-    y0, y1, y2 = p + t0, p + t1, p + t2
+    k = 2.0 * mu * fac
+    y0, y1, y2 = p + k * d0, p + k * d1, p + k * d2
     # Kirchhoff stress tau = sum y_k n_k n_k^T, then P = tau F^{-T}
     k00 = y0 * n0x * n0x + y1 * n1x * n1x + y2 * n2x * n2x
     k11 = y0 * n0y * n0y + y1 * n1y * n1y + y2 * n2y * n2y
@@ -265,4 +295,4 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
             k01 * i00 + k11 * i10 + k12 * i20, k01 * i01 + k11 * i11 + k12 * i21,
             k01 * i02 + k11 * i12 + k12 * i22,
             k02 * i00 + k12 * i10 + k22 * i20, k02 * i01 + k12 * i11 + k22 * i21,
-            k02 * i02 + k12 * i12 + k22 * i22, q * iJ)
+            k02 * i02 + k12 * i12 + k22 * i22, q * fac * iJ)

@@ -28,7 +28,19 @@ from .tensor3 import cofactor
 @numba.njit(cache=True, inline="always")
 def _pushed(k, f00, f01, f02, f10, f11, f12, f20, f21, f22, g00, g11, g22, g01, g12, g02):
     """:math:`k J^2 F^{-T}\\Gamma F^{-1} = k\\, \\mathrm{cof}\\,\\Gamma\\,
-    \\mathrm{cof}^T` (6 components)."""
+    \\mathrm{cof}^T` (6 components).  Plane strain (:math:`F_{33} = 1`, no
+    out-of-plane terms in F or :math:`\\Gamma`: the plane kernels pass these
+    as constants, so the test folds away there) takes the 2 x 2 block
+    alone, the same values."""
+    if (f02 == 0.0 and f12 == 0.0 and f20 == 0.0 and f21 == 0.0 and f22 == 1.0
+            and g22 == 0.0 and g12 == 0.0 and g02 == 0.0):
+        # cof F = [[f11, -f10, 0], [-f01, f00, 0], [0, 0, J]]
+        w00 = f11 * g00 - f10 * g01
+        w01 = f11 * g01 - f10 * g11
+        w10 = f00 * g01 - f01 * g00
+        w11 = f00 * g11 - f01 * g01
+        return (k * (w00 * f11 - w01 * f10), k * (w11 * f00 - w10 * f01), 0.0,
+                k * (w01 * f00 - w00 * f01), 0.0, 0.0)
     c00, c01, c02, c10, c11, c12, c20, c21, c22 = cofactor(
         f00, f01, f02, f10, f11, f12, f20, f21, f22)
     w00 = c00 * g00 + c01 * g01 + c02 * g02  # W = cof Gamma

@@ -1,11 +1,15 @@
 r"""3 x 3 algebra of the stress updates: determinants, products, inverse
 transposes, cofactors, von Mises measures and symmetric eigen-solvers
 (iterative :func:`sym_eig3`, closed form :func:`sym_eig3_closed`,
-:func:`sym_eig3_max`).  All numba, cached; the scalar forms inline.
+:func:`sym_eig3_max`).  All numba, cached; the scalar forms inline.  Thirds
+are products with :data:`THIRD` (no division).
 """
 import math
 
 import numba
+
+#: 1/3, a product where a division by 3 would be.
+THIRD = 1.0 / 3.0
 
 
 @numba.njit(cache=True, inline="always")
@@ -51,7 +55,7 @@ def cofactor(f00, f01, f02, f10, f11, f12, f20, f21, f22):
 @numba.njit(cache=True, inline="always")
 def _von_mises(s):
     """Von Mises stress of a symmetric 3 x 3 stress."""
-    m = (s[0, 0] + s[1, 1] + s[2, 2]) / 3.0
+    m = (s[0, 0] + s[1, 1] + s[2, 2]) * THIRD
     d0, d1, d2 = s[0, 0] - m, s[1, 1] - m, s[2, 2] - m
     j2 = 0.5 * (d0 * d0 + d1 * d1 + d2 * d2) + s[0, 1] ** 2 + s[1, 2] ** 2 + s[0, 2] ** 2
     return math.sqrt(3.0 * j2)
@@ -59,14 +63,14 @@ def _von_mises(s):
 
 @numba.njit(cache=True, inline="always")
 def _vm4(sxx, syy, szz, sxy):
-    m = (sxx + syy + szz) / 3.0
+    m = (sxx + syy + szz) * THIRD
     a, b, c = sxx - m, syy - m, szz - m
     return math.sqrt(1.5 * (a * a + b * b + c * c) + 3.0 * sxy * sxy)
 
 
 @numba.njit(cache=True, inline="always")
 def _vm6(sxx, syy, szz, sxy, syz, sxz):
-    m = (sxx + syy + szz) / 3.0
+    m = (sxx + syy + szz) * THIRD
     a, b, c = sxx - m, syy - m, szz - m
     return math.sqrt(1.5 * (a * a + b * b + c * c) + 3.0 * (sxy * sxy + syz * syz + sxz * sxz))
 
@@ -118,8 +122,8 @@ def _far_eigenvalue(s00, s11, s22, s01, s12, s02):
     j3 = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
           + s02 * (s01 * s12 - s11 * s02))
     disc = 4.0 * j2 * j2 * j2 - 27.0 * j3 * j3
-    th = math.atan2(math.sqrt(max(disc, 0.0)), 5.196152422706632 * j3) / 3.0
-    r2 = 2.0 * math.sqrt(j2 / 3.0)
+    th = math.atan2(math.sqrt(max(disc, 0.0)), 5.196152422706632 * j3) * THIRD
+    r2 = 2.0 * math.sqrt(j2 * THIRD)
     if j3 >= 0.0:
         return r2 * math.cos(th)  # the largest eigenvalue is the far one
     return r2 * math.cos(th + 2.0943951023931957)  # the smallest
@@ -217,7 +221,7 @@ def sym_eig3_closed(a00, a11, a22, a01, a12, a02):
     splits a nearly repeated pair to rounding (Kopp 2008, hybrid; no
     iteration).
     """
-    m = (a00 + a11 + a22) / 3.0
+    m = (a00 + a11 + a22) * THIRD
     s00, s11, s22 = a00 - m, a11 - m, a22 - m
     sc = max(abs(s00), abs(s11), abs(s22), abs(a01), abs(a12), abs(a02))
     if not sc > 0.0:
@@ -227,7 +231,7 @@ def sym_eig3_closed(a00, a11, a22, a01, a12, a02):
     s11 *= isc
     s22 *= isc
     s01, s12, s02 = a01 * isc, a12 * isc, a02 * isc
-    m2 = (s00 + s11 + s22) / 3.0  # rounding: make the scaled matrix trace-free
+    m2 = (s00 + s11 + s22) * THIRD  # rounding: make the scaled matrix trace-free
     s00 -= m2
     s11 -= m2
     s22 -= m2
@@ -249,7 +253,7 @@ def sym_eig3_closed(a00, a11, a22, a01, a12, a02):
 def sym_eig3_max(a00, a11, a22, a01, a12, a02):
     """The largest eigenvalue of a symmetric 3 x 3 matrix (Cardano, as in
     :func:`sym_eig3_closed`)."""
-    m = (a00 + a11 + a22) / 3.0
+    m = (a00 + a11 + a22) * THIRD
     s00, s11, s22 = a00 - m, a11 - m, a22 - m
     j2 = 0.5 * (s00 * s00 + s11 * s11 + s22 * s22) + a01 * a01 + a12 * a12 + a02 * a02
     if not j2 > 0.0:
@@ -257,5 +261,5 @@ def sym_eig3_max(a00, a11, a22, a01, a12, a02):
     j3 = (s00 * (s11 * s22 - a12 * a12) - a01 * (a01 * s22 - a12 * a02)
           + a02 * (a01 * a12 - s11 * a02))
     disc = 4.0 * j2 * j2 * j2 - 27.0 * j3 * j3
-    th = math.atan2(math.sqrt(max(disc, 0.0)), 5.196152422706632 * j3) / 3.0
-    return m + 2.0 * math.sqrt(j2 / 3.0) * math.cos(th)
+    th = math.atan2(math.sqrt(max(disc, 0.0)), 5.196152422706632 * j3) * THIRD
+    return m + 2.0 * math.sqrt(j2 * THIRD) * math.cos(th)
