@@ -81,6 +81,21 @@ def test_readme_explicit_example_runs(tmp_path, monkeypatch):
     assert (tmp_path / "impact.xdmf").exists()
 
 
+def test_first_touch_of_the_punch_does_not_stop_the_run():
+    """The coupled forging block at 20 x 15, sampled every step: at the punch's
+    first touch the energies rise from zero out of balance for a few steps
+    (balance 1, then 0.13); the energy check waits for them to settle, and the
+    balance stays below 1e-4 over the first 0.03 in."""
+    from skfem_meshfree.explicit import RigidCircle
+    fg = load_example("forging")
+    _, _, model, top = fg.build(20, True)
+    velocity, time_at = fg.punch_motion(40.0)
+    model.add_contact(RigidCircle([0.0, fg.H + fg.R], fg.R, velocity=velocity), top,
+                      friction=fg.FRICTION, name="punch", method="segment")
+    r = model.run(time_at(0.03), progress=False, record_every=1)
+    assert r.contact_force["punch"][-1, 1] > 0 and r.energy["balance"].max() < 1e-4
+
+
 def test_forging_quick(tmp_path, monkeypatch):
     """examples/forging.py --quick: 40 x 30 to 0.1 in, FE-only and coupled:
     quasi-static (KE/IE < 1% after the ramp), energy balanced (< 2%),

@@ -11,6 +11,7 @@ Material laws: :class:`Material` subclasses (one with a numba ``stress``
 function is a law of its own); contact methods: ``add_contact(method=...)``
 with the classes of :mod:`.contact`.
 """
+from .auto_zones import AutoZones, auto_zones
 from .contact import (
     ContactMethod,
     ContactView,
@@ -46,4 +47,4 @@ __all__ = ["Model", "Result", "Material", "LinearElastic", "StVenantKirchhoff", 
            "smooth_ramp",
            "RigidPlane", "RigidCircle", "RigidSphere", "RigidCylinder", "RigidPolyline",
            "CentralDifference", "State", "EnergyAccount", "StepControl", "ContactMethod",
-           "ContactView"]
+           "ContactView", "auto_zones", "AutoZones"]

@@ -331,7 +331,7 @@ RUN = {
     "fold_check_every": Maybe(Integer("the steps between fold checks"), "every 20 steps"),
     "progress": Flag("progress says whether a tqdm progress bar is shown"),
 }
-_APART = {"self", "t_end", "record", "output"}
+_APART = {"self", "t_end", "record", "output", "observers"}
 
 
 def check_run_arguments(model, args):

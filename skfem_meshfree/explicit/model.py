@@ -67,7 +67,7 @@ from .model_checks import (
     check_zones,
 )
 from .output import OutputWriter, frame_safe
-from .record import Result
+from .record import Result, check_observers
 from .stable import StableStep, StepFollower, lanczos_max  # noqa: F401
 from .state import EnergyAccount, State, run_guard
 from .zone_force import THREADED_FORCE_POINTS, ZoneForce, internal_force_into
@@ -351,7 +351,7 @@ class Model:
     def run(self, t_end, dt=None, safety=0.9, record=None, record_every=1, output=None,
             output_every=None, progress=True, unsafe_dt=False, reestimate_every=500,
             reestimate_strain=0.1, energy_tolerance=0.1, max_steps=None, dt_min=None,
-            fold_check="error", fold_check_every=None):
+            fold_check="error", fold_check_every=None, observers=()):
         r"""Advance the model from its current time to ``t_end``; returns a :class:`Result`.
 
         Parameters
@@ -379,6 +379,10 @@ class Model:
             What a folded map does: :class:`~.distortion.FoldCheck`.
         fold_check_every : int, optional
             Steps between fold checks (default 20).
+        observers : sequence of Observer
+            :class:`~.record.Observer` instances called after the built-in
+            ones (at the start, every ``every`` steps, at the end and on a
+            failure), e.g. a watch of the cells' distortion.
 
         Raises
         ------
@@ -390,9 +394,11 @@ class Model:
             The last run stopped part-way (:func:`.state.run_guard`).
         """
         record = check_run_arguments(self, locals())
+        observers = check_observers(observers)
         control = _driver.StepControl(dt, safety, unsafe_dt, reestimate_every,
                                       reestimate_strain, dt_min)
         with run_guard(self.state, self.energy):
             return _driver.run(self, t_end, control, record, record_every, output,
                                output_every, progress, energy_tolerance, max_steps,
-                               fold_check=fold_check, fold_check_every=fold_check_every)
+                               observers=observers, fold_check=fold_check,
+                               fold_check_every=fold_check_every)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import InputTypeError
 from .errors import SimulationError
 
 __all__ = ["Result", "Series", "Observer", "Recorder", "EnergyCheck", "Progress"]
@@ -229,21 +230,54 @@ class Recorder(Observer):
             **extra)
 
 
+def check_observers(observers):
+    """``Model.run(observers=...)``: a sequence of :class:`Observer` instances;
+    returns them as a list."""
+    if isinstance(observers, Observer):
+        observers = [observers]
+    try:
+        out = list(observers)
+    except TypeError:
+        raise InputTypeError(f"observers={observers!r}: give a list of Observer instances "
+                             "(skfem_meshfree.explicit.record.Observer).") from None
+    for obs in out:
+        if not isinstance(obs, Observer):
+            raise InputTypeError(f"observers: {obs!r} is not an Observer; subclass "
+                                 "skfem_meshfree.explicit.record.Observer (every, "
+                                 "on_start, on_sample, on_end, on_failure).")
+    return out
+
+
 class EnergyCheck(Observer):
     """Stops the run with :class:`SimulationError` once the energy balance of
-    ``recorder``'s last sample exceeds ``tolerance`` (``None``: never), after
-    10 steps and once the energies are above round-off."""
+    ``recorder``'s last sample exceeds ``tolerance`` (``None``: never), once
+    the energies are above round-off, from the 10th step after they first
+    rose above zero (:data:`SETTLE_STEPS`): a body at rest set in motion by an
+    impulse (a tool's first touch) has, for a few steps, a kinetic energy that
+    the trapezoidal work books a step late, an imbalance of the order of the
+    energies of those steps that the growing energies then dilute."""
+
+    #: Steps after the energies first rise above zero before the check applies.
+    SETTLE_STEPS = 10
 
     def __init__(self, recorder, tolerance):
         self.every = recorder.every
         self.recorder, self.tolerance = recorder, tolerance
         self.largest = 0.0
+        self.onset = None  # the step at which the energies first rose above zero
+
+    def on_start(self, state):
+        if self.recorder.last_scale > 0.0:  # a run that starts in motion (or loaded)
+            self.onset = state.steps
 
     def on_sample(self, state):
         bal, scale = self.recorder.last_balance, self.recorder.last_scale
         self.largest = max(self.largest, scale)
+        if self.onset is None and scale > 0.0:
+            self.onset = state.steps
         if (self.tolerance is not None and bal > self.tolerance
-                and above_roundoff(scale, self.largest) and state.steps > 10):
+                and above_roundoff(scale, self.largest)
+                and state.steps > self.onset + self.SETTLE_STEPS):
             raise SimulationError(
                 f"energy balance error {bal:.3g} > energy_tolerance="
                 f"{self.tolerance} at t = {state.t:.6g} (step {state.steps}): the "

@@ -379,7 +379,17 @@ def test_every_run_argument_is_declared():
     """A new argument of Model.run has to be declared in inputs.RUN (or
     checked apart): check_run_arguments refuses an undeclared one."""
     names = set(inspect.signature(Model.run).parameters) - {"self"}
-    assert names - set(RUN) == {"t_end", "record", "output"}
+    assert names - set(RUN) == {"t_end", "record", "output", "observers"}
+
+
+@pytest.mark.parametrize("observers, match", [
+    (3, "give a list of Observer instances"),
+    ([object()], "is not an Observer"),
+])
+def test_observers_must_be_observers(observers, match):
+    md, b = model()
+    with pytest.raises(InputTypeError, match=match):
+        md.run(1.0, progress=False, observers=observers)
 
 
 def test_record_columns_come_in_the_order_asked_for():

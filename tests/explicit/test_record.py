@@ -53,6 +53,7 @@ def test_energy_check_and_progress():
     rec = Recorder(1, {}, [], md.mass, md.energy)
     check = EnergyCheck(rec, 0.1)
     rec.on_start(md.state)
+    check.on_start(md.state)  # in motion at the start: the onset is step 0
     md.energy.internal = 5.0  # out of balance
     rec.on_sample(md.state)
     md.state.steps = 5
@@ -63,6 +64,32 @@ def test_energy_check_and_progress():
     bar = Progress(0.0, 3.0, rec)
     bar.on_sample(md.state)
     bar.on_end(md.state)
+
+
+def test_energy_check_waits_ten_steps_after_the_energies_rise():
+    """A body at rest: the check applies from the 10th step after the first
+    nonzero energies (an impulsive first touch is out of balance for a few
+    steps), then stops a run out of balance."""
+    md = _model()
+    md.state.v[:] = 0.0
+    rec = Recorder(1, {}, [], md.mass, md.energy)
+    check = EnergyCheck(rec, 0.1)
+    rec.on_start(md.state)
+    check.on_start(md.state)
+    assert check.onset is None
+    md.state.steps = 200
+    rec.on_sample(md.state)
+    check.on_sample(md.state)  # still at rest
+    md.energy.internal = 5.0  # the first touch: out of balance
+    for steps in (225, 230, 235):
+        md.state.steps = steps
+        rec.on_sample(md.state)
+        check.on_sample(md.state)
+    assert check.onset == 225
+    md.state.steps = 236
+    rec.on_sample(md.state)
+    with pytest.raises(SimulationError, match="energy balance error"):
+        check.on_sample(md.state)
 
 
 def test_progress_is_over_simulated_time():

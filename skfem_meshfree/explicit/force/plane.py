@@ -1,5 +1,12 @@
 r"""The plane-strain (2D) kernels with scalar stress updates
-(:func:`~skfem_meshfree.explicit.materials.plane_stress_update`): the 2D hot path."""
+(:func:`~skfem_meshfree.explicit.materials.plane_stress_update`): the 2D hot path.
+
+F-bar: with :math:`\mathrm{cof} F = J F^{-T} = [[d, -c], [-b, a]]`,
+:math:`P^{\mathrm{eff}}_g = \alpha_g \bar P_g + (c_e - s_g / J_g)
+\mathrm{cof} F_g`, :math:`c_e = \sum_h s_h / (\bar J V) = \sum_h s_h /
+\sum_h J_h dx_h`: one reciprocal of :math:`J_g` per point, and every point's
+:math:`\alpha_g` before the first update (independent of the updates, so the
+processor overlaps them)."""
 import math
 
 import numba
@@ -16,14 +23,7 @@ def plane_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
     cells ``e0 <= e < e1``: ``Pw[g] = P_g dx_g`` (row-major 2 x 2), for
     :func:`~.scatter.scatter_forces`.  Returns the first point with det F <= 0
     (or not finite), -1 if none; cells are independent, so ranges of them run
-    in threads.
-
-    F-bar: with :math:`\mathrm{cof} F = J F^{-T} = [[d, -c], [-b, a]]`,
-    :math:`P^{\mathrm{eff}}_g = \alpha_g \bar P_g + (c_e - s_g / J_g)
-    \mathrm{cof} F_g`, :math:`c_e = \sum_h s_h / (\bar J V) = \sum_h s_h /
-    \sum_h J_h dx_h`: one reciprocal of :math:`J_g` per point, and every
-    point's :math:`\alpha_g` before the first update (independent of the
-    updates, so the processor overlaps them)."""
+    in threads; F-bar as the module doc gives it."""
     Fq = np.empty((nq, 4))
     Pq = np.empty((nq, 4))
     Jq = np.empty(nq)
@@ -51,8 +51,7 @@ def plane_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
             Fq[q, 0], Fq[q, 1], Fq[q, 2], Fq[q, 3] = a, b, c, d
             Jq[q] = J
             w = dx[g]
-            vol += w
-            jv += J * w
+            vol, jv = vol + w, jv + J * w
             if omega is not None and not probe:
                 m00, m11, _, m01, _, _ = frequency_proxy(
                     kind, prm, a, b, 0.0, c, d, 0.0, 0.0, 0.0, 1.0, J, gamma[g, 0],
@@ -65,8 +64,7 @@ def plane_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
             Jbar = jv / vol if vol > 0.0 else 1.0
             ssum = 0.0
             for q in range(nq):  # alpha_g and 1/J_g of every point before any update
-                iJ = 1.0 / Jq[q]
-                Iq[q] = iJ
+                iJ = Iq[q] = 1.0 / Jq[q]
                 Aq[q] = math.sqrt(Jbar * iJ)
             for q in range(nq):
                 g = e * nq + q

@@ -1,7 +1,12 @@
 r"""The 3D kernels with scalar stress updates
 (:func:`~skfem_meshfree.explicit.materials.solid_stress_update`, closed-form
 eigenvalues for J2): the 3D hot path, compiled with fused multiply-adds
-(``fastmath`` contract only: no reassociation)."""
+(``fastmath`` contract only: no reassociation).
+
+The F-bar cell's code is written out in :func:`solid_stresses`, not in
+inlined helpers: numba counts a reference to each array a helper takes, once
+per call; the cells without F-bar (elastic laws) take one such helper,
+:func:`_plain_cell`, per cell."""
 import numba
 import numpy as np
 
@@ -38,13 +43,8 @@ def solid_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
     r"""The gather and stress update of :func:`internal_force_solid` for the
     cells ``e0 <= e < e1``: ``Pw[g] = P_g dx_g`` (row-major 3 x 3), for
     :func:`~.scatter.scatter_solid`; returns the first point with det F <= 0
-    (or not finite), -1 if none.
-
-    F-bar: :math:`P^{\mathrm{eff}}_g = \alpha_g \bar P_g + (c_e - s_g / J_g)
-    \mathrm{cof} F_g`, :math:`c_e = \sum_h s_h / \sum_h J_h dx_h`, as
-    :func:`~.plane.plane_stresses`.  The cell's code is written out here, not
-    in inlined helpers: numba would count a reference to each array a helper
-    takes, once per cell."""
+    (or not finite), -1 if none.  F-bar as in :mod:`.plane`; the F-bar cell's
+    code is written out here (module doc)."""
     Fq = np.empty((nq, 9))
     Pq = np.empty((nq, 9))
     Cq = np.empty((nq, 9))
@@ -72,8 +72,7 @@ def solid_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
             Cq[q, 6], Cq[q, 7], Cq[q, 8] = c20, c21, c22
             Jq[q] = J
             w = dx[g]
-            vol += w
-            jv += J * w
+            vol, jv = vol + w, jv + J * w
             if omega is not None and not probe:
                 m00, m11, m22, m01, m12, m02 = frequency_proxy(
                     kind, prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, gamma[g, 0],
@@ -86,8 +85,7 @@ def solid_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
             Jbar = jv / vol if vol > 0.0 else 1.0
             ssum = 0.0
             for q in range(nq):  # alpha_g and 1/J_g of every point before any update
-                iJ = 1.0 / Jq[q]
-                Iq[q] = iJ
+                iJ = Iq[q] = 1.0 / Jq[q]
                 Aq[q] = np.cbrt(Jbar * iJ)
             for q in range(nq):
                 g = e * nq + q
@@ -115,18 +113,24 @@ def solid_stresses(u, ptr, nodes, grad, dx, nq, kind, prm, hist, vm, fbar, probe
                 for i in range(9):
                     Pw[g, i] = (Pq[q, i] + k * Cq[q, i]) * w
         else:
-            for q in range(nq):
-                g = e * nq + q
-                (p00, p01, p02, p10, p11, p12, p20, p21, p22, v) = solid_stress_update(
-                    kind, prm, Fq[q, 0], Fq[q, 1], Fq[q, 2], Fq[q, 3], Fq[q, 4], Fq[q, 5],
-                    Fq[q, 6], Fq[q, 7], Fq[q, 8], Jq[q], hist, g, probe)
-                if not probe:
-                    vm[g] = v
-                w = dx[g]
-                Pw[g, 0], Pw[g, 1], Pw[g, 2] = p00 * w, p01 * w, p02 * w
-                Pw[g, 3], Pw[g, 4], Pw[g, 5] = p10 * w, p11 * w, p12 * w
-                Pw[g, 6], Pw[g, 7], Pw[g, 8] = p20 * w, p21 * w, p22 * w
+            _plain_cell(kind, prm, hist, vm, probe, dx, nq, e, Fq, Jq, Pw)
     return -1
+
+
+@numba.njit(cache=True, inline="always")
+def _plain_cell(kind, prm, hist, vm, probe, dx, nq, e, Fq, Jq, Pw):
+    """The stresses of cell ``e`` without F-bar into ``Pw`` (:func:`solid_stresses`)."""
+    for q in range(nq):
+        g = e * nq + q
+        (p00, p01, p02, p10, p11, p12, p20, p21, p22, v) = solid_stress_update(
+            kind, prm, Fq[q, 0], Fq[q, 1], Fq[q, 2], Fq[q, 3], Fq[q, 4], Fq[q, 5],
+            Fq[q, 6], Fq[q, 7], Fq[q, 8], Jq[q], hist, g, probe)
+        if not probe:
+            vm[g] = v
+        w = dx[g]
+        Pw[g, 0], Pw[g, 1], Pw[g, 2] = p00 * w, p01 * w, p02 * w
+        Pw[g, 3], Pw[g, 4], Pw[g, 5] = p10 * w, p11 * w, p12 * w
+        Pw[g, 6], Pw[g, 7], Pw[g, 8] = p20 * w, p21 * w, p22 * w
 
 
 @numba.njit(cache=True, error_model="numpy")

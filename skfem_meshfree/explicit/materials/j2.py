@@ -212,6 +212,17 @@ def _j2_plane(prm, a, b, c, d, J, hist, g, probe):
 
 
 @numba.njit(cache=True, inline="always")
+def _spectral(x0, x1, x2, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z):
+    r"""The (xx, yy, zz, xy, yz, xz) components of :math:`\sum_k x_k n_k n_k^T`."""
+    return (x0 * n0x * n0x + x1 * n1x * n1x + x2 * n2x * n2x,
+            x0 * n0y * n0y + x1 * n1y * n1y + x2 * n2y * n2y,
+            x0 * n0z * n0z + x1 * n1z * n1z + x2 * n2z * n2z,
+            x0 * n0x * n0y + x1 * n1x * n1y + x2 * n2x * n2y,
+            x0 * n0y * n0z + x1 * n1y * n1z + x2 * n2y * n2z,
+            x0 * n0x * n0z + x1 * n1x * n1z + x2 * n2x * n2z)
+
+
+@numba.njit(cache=True, inline="always")
 def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, probe):
     """3D return map of :func:`_j2` with scalars and :func:`sym_eig3_closed`,
     history ``hist[g]`` (rewritten with its own values where the point stays
@@ -254,13 +265,8 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
         x0 = math.exp(m2 + f2 * d0)
         x1 = math.exp(m2 + f2 * d1)
         x2 = math.exp(m2 + f2 * d2)
-        # new b^e = sum x_k n_k n_k^T
-        a00 = x0 * n0x * n0x + x1 * n1x * n1x + x2 * n2x * n2x
-        a11 = x0 * n0y * n0y + x1 * n1y * n1y + x2 * n2y * n2y
-        a22 = x0 * n0z * n0z + x1 * n1z * n1z + x2 * n2z * n2z
-        a01 = x0 * n0x * n0y + x1 * n1x * n1y + x2 * n2x * n2y
-        a12 = x0 * n0y * n0z + x1 * n1y * n1z + x2 * n2y * n2z
-        a02 = x0 * n0x * n0z + x1 * n1x * n1z + x2 * n2x * n2z
+        a00, a11, a22, a01, a12, a02 = _spectral(  # new b^e = sum x_k n_k n_k^T
+            x0, x1, x2, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z)
         # Cp^{-1} = F^{-1} b^e F^{-T}: G = b^e F^{-T}, Cp^{-1}_ij = sum_k I_ki G_kj
         g00 = a00 * i00 + a01 * i10 + a02 * i20
         g01 = a00 * i01 + a01 * i11 + a02 * i21
@@ -283,13 +289,8 @@ def _j2_solid(prm, f00, f01, f02, f10, f11, f12, f20, f21, f22, J, hist, g, prob
     p = K * tr
     k = 2.0 * mu * fac
     y0, y1, y2 = p + k * d0, p + k * d1, p + k * d2
-    # Kirchhoff stress tau = sum y_k n_k n_k^T, then P = tau F^{-T}
-    k00 = y0 * n0x * n0x + y1 * n1x * n1x + y2 * n2x * n2x
-    k11 = y0 * n0y * n0y + y1 * n1y * n1y + y2 * n2y * n2y
-    k22 = y0 * n0z * n0z + y1 * n1z * n1z + y2 * n2z * n2z
-    k01 = y0 * n0x * n0y + y1 * n1x * n1y + y2 * n2x * n2y
-    k12 = y0 * n0y * n0z + y1 * n1y * n1z + y2 * n2y * n2z
-    k02 = y0 * n0x * n0z + y1 * n1x * n1z + y2 * n2x * n2z
+    k00, k11, k22, k01, k12, k02 = _spectral(  # Kirchhoff tau = sum y_k n_k n_k^T
+        y0, y1, y2, n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z)  # then P = tau F^{-T}
     return (k00 * i00 + k01 * i10 + k02 * i20, k00 * i01 + k01 * i11 + k02 * i21,
             k00 * i02 + k01 * i12 + k02 * i22,
             k01 * i00 + k11 * i10 + k12 * i20, k01 * i01 + k11 * i11 + k12 * i21,
