@@ -366,23 +366,19 @@ class Model:
         record_every : int
             Steps between samples (energies are sampled with them).
         output : str, optional
-            ``*.xdmf`` or ``*.pvd`` file written as the run goes; ``output_every``
-            steps between frames (default: about 50 frames in the run).
+            ``*.xdmf`` or ``*.pvd`` file written as the run goes, a frame every
+            ``output_every`` steps (default: about 50 frames).
         progress : bool
             A tqdm progress bar (time, step, energy balance).
         energy_tolerance : float or None
-            Stop with :class:`SimulationError` when the energy balance error
-            exceeds it (once the energies are above round-off).
+            Stop with :class:`SimulationError` once the balance error exceeds
+            it (:class:`~.record.EnergyCheck`).
         max_steps : int, optional
             Stop with :class:`SimulationError` after this many steps.
-        fold_check : {"error", "warn", "off"}
-            What a folded map does: :class:`~.distortion.FoldCheck`.
-        fold_check_every : int, optional
-            Steps between fold checks (default 20).
+        fold_check, fold_check_every : {"error", "warn", "off"}, int
+            What a fold does, steps between checks (20): :class:`~.distortion.FoldCheck`.
         observers : sequence of Observer
-            :class:`~.record.Observer` instances called after the built-in
-            ones (at the start, every ``every`` steps, at the end and on a
-            failure), e.g. a watch of the cells' distortion.
+            Called after the built-in ones (:class:`~.record.Observer`).
 
         Raises
         ------
@@ -393,12 +389,10 @@ class Model:
         IncompleteRunError
             The last run stopped part-way (:func:`.state.run_guard`).
         """
-        record = check_run_arguments(self, locals())
-        observers = check_observers(observers)
+        record, observers = check_run_arguments(self, locals()), check_observers(observers)
         control = _driver.StepControl(dt, safety, unsafe_dt, reestimate_every,
                                       reestimate_strain, dt_min)
         with run_guard(self.state, self.energy):
             return _driver.run(self, t_end, control, record, record_every, output,
                                output_every, progress, energy_tolerance, max_steps,
-                               observers=observers, fold_check=fold_check,
-                               fold_check_every=fold_check_every)
+                               observers, fold_check, fold_check_every)
