@@ -3,12 +3,11 @@ r"""Meshfree zones chosen where an FE-only pilot run distorts.
 A coupled model needs its meshfree zone where the FE mesh would distort
 (under a punch, at a crack tip, in a shear band).  :func:`auto_zones` finds
 it from a pilot: the user's set-up, FE-only, on the mesh or on a coarser
-one, run to the end time or to its first fold (LS-DYNA's adaptive
-meshfree zones do the same from the current mesh; here the zone is chosen
-once, before the coupled run).  Every ``every`` steps the pilot takes each
-cell's smallest corner-Jacobian ratio, current :math:`\det J` over
-reference :math:`\det J` at the corners
-(:func:`~.distortion.corner_jacobians`), and keeps its minimum over the
+one, run to the end time or to its first fold; the zone is chosen once,
+before the coupled run (no switch of elements during a run).  Every
+``every`` steps the pilot takes each cell's smallest corner-Jacobian
+ratio, current :math:`\det J` over reference :math:`\det J` at the
+corners (:func:`~.distortion.corner_jacobians`), and keeps its minimum over the
 run.  The cells whose minimum falls below ``threshold`` (or that fold) are
 *flagged*; they are mapped to the cells of the coupled model's mesh and
 grown by ``layers`` rings of neighbours (cells sharing a vertex), so that
@@ -119,8 +118,10 @@ class AutoZones:
 
         Examples
         --------
-        >>> coupled = zones.model(build, mesh)          # doctest: +SKIP
-        >>> result = coupled.run(t_end)                 # doctest: +SKIP
+        With the ``build`` and ``mesh`` given to :func:`auto_zones`::
+
+            coupled = zones.model(build, mesh)
+            result = coupled.run(t_end)
         """
         _check_build(build)
         _check_mesh(mesh, "mesh")
@@ -416,10 +417,10 @@ def auto_zones(build, mesh, t_end, pilot_mesh=None, threshold=0.5, layers=None,
 
     Examples
     --------
-    A complete one is the module's; with a set-up ``build`` of one's own:
+    A complete one is the module's; with a set-up ``build`` of one's own::
 
-    >>> zones = auto_zones(build, mesh, t_end, pilot_mesh=coarse)   # doctest: +SKIP
-    >>> result = zones.model(build, mesh).run(t_end)                # doctest: +SKIP
+        zones = auto_zones(build, mesh, t_end, pilot_mesh=coarse)
+        result = zones.model(build, mesh).run(t_end)
     """
     _check_build(build)
     _check_mesh(mesh, "mesh")
