@@ -237,7 +237,7 @@ def warm_up():
     auto_zones(build, m, fg.punch_motion(SPEED)[1](1e-4))
 
 
-def main(n=40, sizes=(20, 40), stroke=STROKE, threshold=0.5, layers=None, variants=(),
+def main(n=40, sizes=(20, 40), stroke=STROKE, threshold=0.7, layers=None, variants=(),
          out=".", progress=False, calm_check=True, plot=True):
     """Pilots, the coupled runs on their zones (and on the ``variants``,
     ``(pilot size, threshold, layers)`` re-zoned from the same pilots), the
@@ -292,7 +292,7 @@ if __name__ == "__main__":
     ap.add_argument("--n", type=int, default=40, help="elements along x of the block")
     ap.add_argument("--pilots", type=int, nargs="+", default=[20, 40],
                     help="elements along x of each pilot mesh")
-    ap.add_argument("--threshold", type=float, default=0.5)
+    ap.add_argument("--threshold", type=float, default=0.7)
     ap.add_argument("--layers", type=int, default=None,
                     help=f"rings grown (default ceil(support) + 1 = "
                          f"{math.ceil(fg.SUPPORT) + 1})")

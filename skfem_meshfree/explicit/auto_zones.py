@@ -89,7 +89,7 @@ class AutoZones:
     pilot_folded: bool
     min_ratio: np.ndarray
     pilot_wall: float
-    threshold: float = 0.5
+    threshold: float = 0.7
     layers: int = 0
 
     @property
@@ -370,7 +370,7 @@ def pilot_run(model, t_end, every=20, progress=False):
     return result, watch.min_ratio, end, folded, time.perf_counter() - t0
 
 
-def auto_zones(build, mesh, t_end, pilot_mesh=None, threshold=0.5, layers=None,
+def auto_zones(build, mesh, t_end, pilot_mesh=None, threshold=0.7, layers=None,
                support=2.0, every=20, progress=False):
     """Choose the meshfree zone of a coupled model from an FE-only pilot run.
 
@@ -392,6 +392,9 @@ def auto_zones(build, mesh, t_end, pilot_mesh=None, threshold=0.5, layers=None,
     threshold : float
         A pilot cell is flagged where its smallest corner ratio over the run
         falls below this, in (0, 1); e.g. 0.5: a corner lost half its area.
+        The default 0.7 keeps the punch force of the forging example within
+        1% of a hand-placed zone's on 40 x 30 and 80 x 60 (0.5: 1.5% and
+        2.7%, with a zone a third the size that runs further).
     layers : int, optional
         Rings of neighbouring cells (sharing a vertex) grown around the
         flagged cells, >= 0; default ``ceil(support) + 1``.
