@@ -96,6 +96,7 @@ def test_first_touch_of_the_punch_does_not_stop_the_run():
     assert r.contact_force["punch"][-1, 1] > 0 and r.energy["balance"].max() < 1e-4
 
 
+@pytest.mark.slow  # 14 s warm; the default suite runs the forging set-up in the two tests above
 def test_forging_quick(tmp_path, monkeypatch):
     """examples/forging.py --quick: 40 x 30 to 0.1 in, FE-only and coupled:
     quasi-static (KE/IE < 1% after the ramp), energy balanced (< 2%),

@@ -173,7 +173,9 @@ def _pull(mat, dim, coupled, stretch, T, fbar=None, lateral="free", dt=None):
     return md.run(T, dt=dt, record={"right": right}, progress=False, record_every=5)
 
 
-@pytest.mark.parametrize("dim, fbar", [(2, False), (2, True), (3, False), (3, True)])
+@pytest.mark.parametrize("dim, fbar", [(2, False), (2, True),  # 3D: a cold compile of ~20 s
+                                       pytest.param(3, False, marks=pytest.mark.slow),
+                                       pytest.param(3, True, marks=pytest.mark.slow)])
 def test_neo_hooke_clone_gives_the_builtin_result(dim, fbar):
     """The clone (generic 3 x 3 update in kernels compiled for it) and the
     built-in neo-Hooke (scalar switch kernels): the same Result to round-off
