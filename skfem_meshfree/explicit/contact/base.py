@@ -246,6 +246,7 @@ class ContactMethod:
         self.nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
         self.mu = float(friction)
         _check_nodes(view, tool, self.nodes, self.mu, friction)
+        self._reference = np.ascontiguousarray(self.mesh.p[:, self.nodes].T)  # (nodes, dim)
         self.nodal_rows, self.nodal_columns = nodal_rows(view, self.nodes)
         if self.nodal_rows is not None:
             self._check_particles(view)
@@ -312,8 +313,6 @@ class ContactMethod:
 
     def _positions(self, d):
         """The nodes' current positions (nodes, dim) for coefficients d."""
-        if getattr(self, "_reference", None) is None:
-            self._reference = np.ascontiguousarray(self.mesh.p[:, self.nodes].T)
         return self._reference + self.nodal(d)
 
     @timed
@@ -380,9 +379,9 @@ class ContactMethod:
         last :meth:`force` call, the reference before the first."""
         if d is not None:
             d = np.asarray(d, dtype=np.float64)
-            x = self.mesh.p[:, self.nodes].T + d[self.nodes]
+            x = self._reference + d[self.nodes]
         elif self._x_last is None:
-            x = self.mesh.p[:, self.nodes].T.copy()
+            x = self._reference.copy()
         else:
             x = self._x_last.copy()
         return self._points(x)
